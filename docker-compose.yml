@@ -18,9 +18,12 @@ x-node-env: &node-env
   HEVHIL_CLOCK: ${HEVHIL_CLOCK:-realtime}
   # The bus, as python-can flags. An explicit IPv4 group (python-can's default
   # group is IPv6; compose networks are IPv4); the port isolates runs on one host.
+  # hevhil's udp_multicast stays on loopback unless told otherwise: the containers
+  # name their end of the compose bridge (eth0), so the frames cross the bridge
+  # between them and go nowhere else (TTL 1: never routed off it).
   HEVHIL_BUS: >-
     --interface udp_multicast --channel 239.74.163.2
-    --bus-kwargs port=${HEVHIL_PORT:-43113}
+    --bus-kwargs port=${HEVHIL_PORT:-43113} interface=eth0
 
 x-node: &node
   image: ${HEVHIL_IMAGE:-hevhil:latest}

@@ -16,7 +16,6 @@ import argparse
 import collections
 import json
 import os
-import socket
 import sys
 import time
 from collections.abc import Iterable
@@ -26,6 +25,7 @@ from typing import Any
 import can
 
 from hevhil import bus as hbus
+from hevhil import multicast_scope
 from hevhil.clock import Pacer
 from hevhil.dbc import Dbc, load_dbc
 from hevhil.errors import BusError, ConfigError
@@ -55,7 +55,7 @@ class Injector:
     """Runs a plan on an open bus: `run()` then `summary()`."""
 
     def __init__(self, plan: Plan, dbc: Dbc, bus: can.BusABC, inbox: Inbox,
-                 junk_to: tuple[str, int] | None) -> None:
+                 junk_to: tuple[str, int, str] | None) -> None:
         self.plan, self.dbc, self.bus, self.inbox = plan, dbc, bus, inbox
         self.junk_to = junk_to
         self.sent = collections.Counter()
@@ -67,9 +67,7 @@ class Injector:
         self._by_id = {m.frame_id: m for m in dbc.db.messages}
         self._t0_ns = 0
         self.t0_unix = 0.0
-        self._junk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM) if junk_to else None
-        if self._junk is not None:
-            self._junk.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
+        self._junk = multicast_scope.sender(junk_to[2]) if junk_to else None
 
     def run(self) -> None:
         pacer = Pacer(TICK_NS)
@@ -143,7 +141,7 @@ class Injector:
     def _send_junk(self, step: Step) -> None:
         assert self._junk is not None and self.junk_to is not None
         try:
-            self._junk.sendto(b"\xc1" + os.urandom(step.args["size"] - 1), self.junk_to)
+            self._junk.sendto(b"\xc1" + os.urandom(step.args["size"] - 1), self.junk_to[:2])
             self.sent[step.index] += 1
         except OSError:
             self.send_errors += 1
@@ -174,14 +172,16 @@ class Injector:
         return rates
 
 
-def junk_target(config: dict[str, Any], plan: Plan) -> tuple[str, int] | None:
-    """Where junk datagrams go; a junk step on another interface is a ConfigError."""
+def junk_target(config: dict[str, Any], plan: Plan) -> tuple[str, int, str] | None:
+    """(group, port, network interface) junk datagrams go to; a junk step on another bus
+    interface is a ConfigError."""
     if not any(s.action == "junk" for s in plan.steps):
         return None
     if config["interface"] != "udp_multicast":
         raise ConfigError(f"{plan.path}: junk datagrams need the udp_multicast interface, "
                           f"not {config['interface']}")
-    return str(config["channel"]), int(config.get("port", hbus.MULTICAST_PORT))
+    return (str(config["channel"]), int(config.get("port", hbus.MULTICAST_PORT)),
+            str(config[hbus.MULTICAST_INTERFACE]))
 
 
 def run_inject(args: argparse.Namespace) -> int:

@@ -93,6 +93,15 @@ def private_port(args: argparse.Namespace) -> int | None:
     return hbus.free_udp_port()
 
 
+def run_bus_line(args: argparse.Namespace, port: int | None) -> str:
+    """The bus both nodes will use, with the network interface its frames go out on."""
+    config = hbus.resolve(args)
+    if port is not None:
+        config["port"] = port
+    private = f"; port {port} is this run's own" if port is not None else ""
+    return hbus.describe(config) + private
+
+
 class Children:
     """The two node processes in one process group, their output relayed line by line."""
 
@@ -154,8 +163,7 @@ def _relay(stream: IO[str] | None) -> None:
 def run(args: argparse.Namespace) -> int:
     """Start both nodes, wait for them, print one summary; non-zero if a node failed."""
     port = private_port(args)
-    if port is not None:
-        print(f"hevhil run: udp_multicast on a private port {port}", file=sys.stderr)
+    print(f"hevhil run: {run_bus_line(args, port)}", file=sys.stderr)
     previous = signal.signal(signal.SIGTERM, _raise_stopped)
     children = Children()
     with tempfile.TemporaryDirectory(prefix="hevhil-run-") as folder:

@@ -9,6 +9,7 @@ import can
 import pytest
 
 from hevhil import bus as hbus
+from hevhil import multicast_scope
 from hevhil.errors import BusError
 from hevhil.inbox import BusReader, Inbox
 
@@ -38,7 +39,7 @@ def test_default_is_vcan0_if_present_else_ipv4_multicast_with_ttl_1() -> None:
         assert config == {"interface": "socketcan", "channel": "vcan0"}
     else:
         assert config == {"interface": "udp_multicast", "channel": "239.74.163.2",
-                          "port": 43113, "hop_limit": 1}
+                          "port": 43113, "hop_limit": 1, "multicast_interface": "127.0.0.1"}
 
 
 def test_flags_beat_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -51,7 +52,8 @@ def test_flags_beat_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_description_names_what_was_resolved() -> None:
     config = hbus.resolve(parse("-i", "udp_multicast", "--bus-kwargs", "port=50001"))
-    assert hbus.describe(config) == "udp_multicast 239.74.163.2 hop_limit=1 port=50001"
+    assert hbus.describe(config) == ("udp_multicast 239.74.163.2 hop_limit=1 port=50001 "
+                                     "interface=127.0.0.1: this host only")
 
 
 def test_bus_that_cannot_be_opened_is_one_line_naming_it() -> None:
@@ -96,8 +98,7 @@ def test_junk_datagram_is_counted_and_reception_goes_on(port: int) -> None:
     inbox = Inbox()
     notifier = can.Notifier(bus, [inbox], timeout=0.05)
     try:
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as junk:
-            junk.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
+        with multicast_scope.sender(multicast_scope.LOOPBACK) as junk:
             junk.sendto(b"\xc1not msgpack", (hbus.MULTICAST_GROUP, port))
         bus.send(can.Message(arbitration_id=0x42, data=b"ok", is_extended_id=False))
         item = inbox.get(WAIT_S)
@@ -152,8 +153,7 @@ def test_bus_reader_reads_in_the_callers_thread_counts_junk_and_feeds_listeners(
     reader = BusReader(bus, [Listener()])
     try:
         assert reader.get(0) is None  # nothing yet: no wait
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as junk:
-            junk.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
+        with multicast_scope.sender(multicast_scope.LOOPBACK) as junk:
             junk.sendto(b"\xc1not msgpack", (hbus.MULTICAST_GROUP, port))
         for payload in (b"a", b"b"):
             sender.send(can.Message(arbitration_id=0x42, data=payload, is_extended_id=False))

@@ -14,7 +14,7 @@ import pytest
 from can.interfaces.udp_multicast.utils import pack_message
 
 from hevhil import bus as hbus
-from hevhil import udp_filter
+from hevhil import multicast_scope, udp_filter
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="socket filters are Linux's")
 WAIT_S = 2.0
@@ -81,7 +81,8 @@ def test_kernel_drops_foreign_ids_and_keeps_what_python_can_would_accept(
     sender, _ = hbus.open_bus(args)
     filtered, description = hbus.open_bus(args, RECEIVE)
     config = hbus.resolve(args)
-    software_only = can.Bus(**config, can_filters=hbus.receive_filters(RECEIVE))
+    software_only = can.Bus(**hbus.can_kwargs(config), can_filters=hbus.receive_filters(RECEIVE))
+    multicast_scope.confine_bus(software_only, config["channel"], config[hbus.MULTICAST_INTERFACE])
     try:
         assert "filtered in the kernel" in description
         sender.send(can.Message(arbitration_id=SENTINEL, is_extended_id=False))  # all listening
@@ -101,8 +102,7 @@ def test_what_reaches_the_socket_is_the_receive_ids_low_bits_and_all_junk(
     filtered, _ = hbus.open_bus(args, RECEIVE)
     config = hbus.resolve(args)
     try:
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:
-            other.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
+        with multicast_scope.sender(config[hbus.MULTICAST_INTERFACE]) as other:
             for datagram in JUNK:  # too short to read an ID from, or not python-can's layout
                 other.sendto(datagram, (config["channel"], config["port"]))
         for frame in frames():

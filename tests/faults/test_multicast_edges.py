@@ -11,6 +11,7 @@ import msgpack
 import pytest
 
 from hevhil import bus as hbus
+from hevhil import multicast_scope
 from hevhil.codec import Decoder, Encoder
 from hevhil.dbc import load_dbc
 from hevhil.inbox import Inbox
@@ -60,8 +61,7 @@ def test_junk_and_forged_datagrams_are_rejected_and_reception_goes_on(pair) -> N
     message, data_id = dbc.message("ECU_Command"), dbc.data_id["ECU_Command"]
     encoder = Encoder(dbc, "ECU_Command")
     good = [encoder.encode(COMMAND, step=k) for k in range(3)]
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as raw:
-        raw.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
+    with multicast_scope.sender(multicast_scope.LOOPBACK) as raw:
         for junk in (b"\xc1garbage", msgpack.packb({"no": "frame"}), b""):
             raw.sendto(junk, (hbus.MULTICAST_GROUP, port))
     sender.send(good[0])

@@ -1,8 +1,8 @@
 """Fixtures for tests marked `vcan`: they need a real SocketCAN vcan0 and can-utils.
 
-This machine's kernel has no CAN, so outside the VM of `.ci/vcan-vm` every `vcan` test is skipped
-with the reason `canutils.requires_vcan` gives. Inside the VM, `HEVHIL_REQUIRE_VCAN=1` turns a missing vcan0 into an error,
-so a broken VM can never pass by skipping everything.
+This machine's kernel has no CAN, so outside the VM of `.ci/vcan-vm` every `vcan` test is
+skipped with the reason `canutils.requires_vcan` gives. Inside the VM, `HEVHIL_REQUIRE_VCAN=1`
+turns a missing vcan0 into an error, so a broken VM can never pass by skipping everything.
 """
 
 from __future__ import annotations

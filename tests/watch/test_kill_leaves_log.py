@@ -14,8 +14,9 @@ from pathlib import Path
 
 import can
 import pytest
+from traffic import default_bus
 
-from hevhil.bus import MULTICAST_GROUP, free_udp_port
+from hevhil.bus import free_udp_port
 from hevhil.clock import Pacer
 from hevhil.recording import FLUSH_INTERVAL_S, read_log, sidecar_path
 
@@ -45,8 +46,7 @@ def start_monitor(log: Path, port: int) -> subprocess.Popen:
 def send_numbered(port: int, seconds: float) -> list[tuple[int, float]]:
     """Frames 0x123 carrying a sequence number, 1 kHz on absolute deadlines; (seq, sent at)."""
     sent = []
-    with can.Bus(interface="udp_multicast", channel=MULTICAST_GROUP, port=port,
-                 hop_limit=1) as bus:
+    with default_bus(port) as bus:
         pacer = Pacer(1_000_000_000 // RATE_HZ)
         pacer.start()
         for seq in range(int(seconds * RATE_HZ)):

@@ -11,8 +11,9 @@ import time
 from pathlib import Path
 
 import can
+from traffic import default_bus
 
-from hevhil.bus import MULTICAST_GROUP, free_udp_port
+from hevhil.bus import free_udp_port
 from hevhil.dbc import load_dbc
 from hevhil.inbox import Inbox
 from hevhil.monitor import follow, render
@@ -25,8 +26,7 @@ SEND_S = 3.0
 def test_every_frame_of_a_full_rate_sender_is_counted() -> None:
     port, dbc = free_udp_port(), load_dbc()
     redraws = []
-    with can.Bus(interface="udp_multicast", channel=MULTICAST_GROUP, port=port,
-                 hop_limit=1) as bus:
+    with default_bus(port) as bus:
         inbox = Inbox()
         notifier = can.Notifier(bus, [inbox], timeout=0.1)
         state = MonitorState(dbc, time.time_ns(), bus_description="test")

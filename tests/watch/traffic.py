@@ -9,11 +9,13 @@ runs it as a separate process; `... count PORT` is the baseline receiver (a bare
 
 from __future__ import annotations
 
+import argparse
 import sys
 from collections.abc import Iterator
 
 import can
 
+from hevhil.bus import add_bus_arguments, open_bus
 from hevhil.clock import Pacer
 from hevhil.codec import Encoder
 from hevhil.dbc import Dbc, load_dbc
@@ -69,16 +71,20 @@ def count_received(bus: can.BusABC, silence_s: float = 1.0, first_s: float = 60.
     return count
 
 
-def _bus(port: int) -> can.BusABC:
-    return can.Bus(interface="udp_multicast", channel="239.74.163.2", port=port, hop_limit=1)
+def default_bus(port: int) -> can.BusABC:
+    """hevhil's default udp_multicast bus on `port` (loopback: nothing leaves the host)."""
+    parser = argparse.ArgumentParser()
+    add_bus_arguments(parser)
+    bus, _ = open_bus(parser.parse_args(["-i", "udp_multicast", "--bus-kwargs", f"port={port}"]))
+    return bus
 
 
 if __name__ == "__main__":
     if sys.argv[1] == "count":
-        with _bus(int(sys.argv[2])) as rx:
+        with default_bus(int(sys.argv[2])) as rx:
             print("ready", flush=True)
             print(count_received(rx), flush=True)
     else:
-        with _bus(int(sys.argv[1])) as out:
+        with default_bus(int(sys.argv[1])) as out:
             print(send_paced(out, load_dbc(), int(float(sys.argv[2]) * 1e9 // TICK_NS)),
                   flush=True)
