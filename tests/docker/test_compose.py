@@ -1,9 +1,10 @@
 """`docker compose up` for real: the image, both node containers, their results.
 
-Needs a Docker engine and compose v2 (.ci/docker-suite starts one); skipped
-otherwise. Offline CI builds from a local base image and wheel folder:
-HEVHIL_BASE_IMAGE (default python:3.12-slim) and HEVHIL_WHEELS (a folder inside
-the repository, passed as the Dockerfile's WHEELS).
+These build an image, so the plain test command does not run them: `.ci/docker-suite`
+does (it starts an engine with compose v2 and sets HEVHIL_DOCKER_TESTS=1); set it yourself
+to run them against your own engine. Offline CI builds from a local base image and wheel
+folder: HEVHIL_BASE_IMAGE (default python:3.12-slim) and HEVHIL_WHEELS (a folder inside the
+repository, passed as the Dockerfile's WHEELS).
 """
 
 from __future__ import annotations
@@ -29,8 +30,14 @@ BUILD_TIMEOUT_S = 600
 RUN_TIMEOUT_S = 180
 
 
+OPT_IN = "HEVHIL_DOCKER_TESTS"
+
+
 def _engine_problem() -> str | None:
     """Why docker compose cannot be used here, or None when it can."""
+    if os.environ.get(OPT_IN) != "1":
+        return (f"they build an image and start containers: .ci/docker-suite runs them "
+                f"(or set {OPT_IN}=1 with a Docker engine and compose v2)")
     if shutil.which("docker") is None:
         return "no docker command on PATH"
     for cmd in (["docker", "info"], ["docker", "compose", "version"]):
@@ -45,8 +52,7 @@ def _engine_problem() -> str | None:
 
 ENGINE_PROBLEM = _engine_problem()
 needs_engine = pytest.mark.skipif(
-    ENGINE_PROBLEM is not None,
-    reason=f"no Docker engine with compose v2 reachable: {ENGINE_PROBLEM}")
+    ENGINE_PROBLEM is not None, reason=f"docker tests not run: {ENGINE_PROBLEM}")
 
 
 @pytest.fixture(scope="module")
