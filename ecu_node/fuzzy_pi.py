@@ -1,11 +1,32 @@
-"""Case III engine-speed controller: fuzzy-adaptive PI (seed Eq. 20-24, Tables 2 and 3).
+"""Case III engine-speed controller: the fuzzy-adaptive PI of the paper's Section 3.2.
 
-``Kp = Kp0 + dKp`` and ``Ki = Ki0 + dKi``, where ``dKp`` and ``dKi`` come from a Mamdani fuzzy
-system on the speed error ``e`` and its rate ``ec``: both normalised by scale factors to the
-universe [-3, 3], fuzzified with seven triangular sets NB..PB centred at -3..3 (unit spacing,
-saturating shoulders at the ends), min inference over the rule tables, and height
-defuzzification (centres of the fired output sets weighted by the rules' firing strengths).
-The PI itself is :class:`ecu_node.pi.PI`: integral from 0 to t, clamped, terms exposed.
+The paper ("A Novel Coordinated Control Strategy for Parallel Hybrid Electric Vehicles during
+Clutch Slipping Process", Applied Sciences 2022, 12(16), 8317), Eq. 20-24 and Tables 2-3:
+
+* Eq. 20-21: ``u = K_p e + K_i integral(e)``, ``e = w_e_cmd - w_e`` (target minus measured).
+  Eq. 20 prints the integral's limits as "from t to 0"; it is read as from 0 to t.
+* Eq. 22-23: the gains are normalised, ``K'_p = (K_p - K_p_min) / (K_p_max - K_p_min)`` and the
+  same for ``K_i``, so ``K'_p, K'_i`` lie in [0, 1], over the five sets {NB, NS, ZO, PS, PB}.
+  The controller goes the other way: ``K_p = K_p_min + K'_p (K_p_max - K_p_min)``.
+* The inputs ``e`` and ``e-dot`` over the seven sets {NB, NM, NS, ZO, PS, PM, PB}.
+* Tables 2 and 3: the rules, typed below row by row as the paper prints them (rows ``e``,
+  columns ``e-dot``; a test holds them cell by cell against a second, column-wise typing).
+  Table 3's column header repeats "e"; its columns are ``e-dot``, as in Table 2.
+* Eq. 24: height defuzzification with the product of the two input memberships as each rule's
+  weight, ``y = sum(y^n F_1^n F_2^n) / sum(F_1^n F_2^n)``, ``y^n`` the output singletons.
+
+Choices the paper leaves open (Figs. 7 and 8 show the membership functions but the text does
+not give them numerically):
+
+* inputs: seven triangles centred at -3..3 on a normalised universe, unit spacing, shoulders
+  at the ends (beyond the universe an input is fully NB or PB); ``e`` and ``e-dot`` are mapped
+  onto it by full-scale values from controllers.yaml;
+* outputs: with the height method only the sets' peaks count; NB, NS, ZO, PS, PB peak at
+  0, 0.25, 0.5, 0.75 and 1 (evenly over [0, 1]);
+* ``e-dot`` is the backward difference of ``e`` through a first-order low-pass, because the
+  engine speed arrives in 0.25 r/min steps every 2 ms (one step alone is 13 rad/s^2);
+* the integral is clamped and frozen while the torque saturates (the paper names integral
+  saturation as what the adaptation should avoid, but gives no limit of its own).
 """
 
 from __future__ import annotations
@@ -14,43 +35,49 @@ from dataclasses import dataclass, field
 
 from ecu_node.pi import PI
 
-LABELS = ("NB", "NM", "NS", "ZO", "PS", "PM", "PB")
-CENTRE = {label: float(i - 3) for i, label in enumerate(LABELS)}
+INPUT_SETS = ("NB", "NM", "NS", "ZO", "PS", "PM", "PB")
+OUTPUT_SETS = ("NB", "NS", "ZO", "PS", "PB")
+OUTPUT_PEAK = {label: i / (len(OUTPUT_SETS) - 1) for i, label in enumerate(OUTPUT_SETS)}
+UNIVERSE = 3.0  # the input universe is [-3, 3], one unit per set
 
-# Rows: e = NB..PB; columns: ec = NB..PB (the classic fuzzy-PID tables).
-DKP_TABLE = (
-    "PB PB PM PM PS ZO ZO",
-    "PB PB PM PS PS ZO NS",
-    "PM PM PM PS ZO NS NS",
-    "PM PM PS ZO NS NM NM",
-    "PS PS ZO NS NS NM NM",
-    "PS ZO NS NM NM NM NB",
-    "ZO ZO NM NM NM NB NB",
+# Table 2 (K'_p) and Table 3 (K'_i) of the paper. Rows: e = NB..PB; columns: e-dot = NB..PB.
+TABLE_2_KP = (
+    "NB NB NB NS NS ZO ZO",
+    "NB NB NS NS ZO ZO PS",
+    "NS NS NS ZO ZO PS PS",
+    "NS ZO ZO ZO PS PS PS",
+    "ZO ZO ZO PS PS PS PB",
+    "ZO ZO PS PS PS PB PB",
+    "ZO PS PS PS PB PB PB",
 )
-DKI_TABLE = (
-    "NB NB NM NM NS ZO ZO",
-    "NB NB NM NS NS ZO ZO",
-    "NB NM NS NS ZO PS PS",
-    "NM NM NS ZO PS PM PM",
-    "NM NS ZO PS PS PM PB",
-    "ZO ZO PS PS PM PB PB",
-    "ZO ZO PS PM PM PB PB",
+TABLE_3_KI = (
+    "ZO ZO ZO PS PB PB PB",
+    "ZO ZO PS PS PS PB PB",
+    "ZO PS PS PS PS PS PB",
+    "NS PS ZO ZO ZO PS PS",
+    "NB NS NS NS NS NS ZO",
+    "NB NB NS NS NS ZO ZO",
+    "NB NB NB NS ZO ZO ZO",
 )
 
 
-def _centres(table: tuple[str, ...]) -> tuple[tuple[float, ...], ...]:
-    return tuple(tuple(CENTRE[label] for label in row.split()) for row in table)
+def rule_table(rows: tuple[str, ...]) -> dict[tuple[str, str], str]:
+    """``{(e label, e-dot label): output label}`` from a table typed row by row."""
+    return {(e, de): out for e, row in zip(INPUT_SETS, rows, strict=True)
+            for de, out in zip(INPUT_SETS, row.split(), strict=True)}
 
 
-DKP_CENTRES = _centres(DKP_TABLE)
-DKI_CENTRES = _centres(DKI_TABLE)
+RULES_KP = rule_table(TABLE_2_KP)
+RULES_KI = rule_table(TABLE_3_KI)
+_PEAKS_KP = tuple(tuple(OUTPUT_PEAK[RULES_KP[e, de]] for de in INPUT_SETS) for e in INPUT_SETS)
+_PEAKS_KI = tuple(tuple(OUTPUT_PEAK[RULES_KI[e, de]] for de in INPUT_SETS) for e in INPUT_SETS)
 
 
 def memberships(x: float) -> list[tuple[int, float]]:
-    """Non-zero memberships ``(set index, degree)`` of ``x`` in NB..PB (at most two sets)."""
-    x = min(max(x, -3.0), 3.0)  # shoulders: beyond the universe is fully NB or PB
-    pos = x + 3.0
-    i = min(int(pos), 5)
+    """Non-zero memberships ``(set index, degree)`` of a normalised input (at most two)."""
+    x = min(max(x, -UNIVERSE), UNIVERSE)
+    pos = x + UNIVERSE
+    i = min(int(pos), len(INPUT_SETS) - 2)
     frac = pos - i
     out = [(i, 1.0 - frac)] if frac < 1.0 else []
     if frac > 0.0:
@@ -58,61 +85,68 @@ def memberships(x: float) -> list[tuple[int, float]]:
     return out
 
 
-def infer(e_n: float, ec_n: float) -> tuple[float, float]:
-    """Normalised ``(dKp, dKi)`` in [-3, 3] for normalised inputs (min inference, height)."""
+def infer(e_n: float, de_n: float) -> tuple[float, float]:
+    """``(K'_p, K'_i)`` in [0, 1] for normalised inputs: Eq. 24, product weights, height."""
     num_p = num_i = den = 0.0
     for i, mu_e in memberships(e_n):
-        for j, mu_ec in memberships(ec_n):
-            w = min(mu_e, mu_ec)  # Mamdani AND
-            num_p += w * DKP_CENTRES[i][j]
-            num_i += w * DKI_CENTRES[i][j]
+        for j, mu_de in memberships(de_n):
+            w = mu_e * mu_de  # the product of Eq. 24
+            num_p += w * _PEAKS_KP[i][j]
+            num_i += w * _PEAKS_KI[i][j]
             den += w
     return num_p / den, num_i / den
 
 
 @dataclass(frozen=True)
 class FuzzyPiParams:
-    kp0: float  # Nm s/rad, base proportional gain
-    ki0: float  # Nm/rad, base integral gain
-    e_scale: float  # 1/(rad/s), maps the speed error to [-3, 3]
-    ec_scale: float  # 1/(rad/s^2), maps the error rate to [-3, 3]
-    kp_scale: float  # Nm s/rad per unit of dKp
-    ki_scale: float  # Nm/rad per unit of dKi
-    u_min: float  # Nm, engine torque range
+    kp_min: float  # Nm s/rad, K_p_min of Eq. 22
+    kp_max: float  # Nm s/rad, K_p_max
+    ki_min: float  # Nm/rad, K_i_min of Eq. 23
+    ki_max: float  # Nm/rad, K_i_max
+    e_full: float  # rad/s, speed error that maps to the edge of the universe (PB)
+    de_full: float  # rad/s^2, error rate that maps to PB
+    de_filter: float  # s, low-pass time constant on the error rate
+    u_min: float  # Nm, engine brake torque range
     u_max: float  # Nm
-    integral_limit: float  # rad, bound on the error integral (anti-windup)
+    integral_limit: float  # rad, bound on the error integral
+
+
+def gains(p: FuzzyPiParams, e: float, de: float) -> tuple[float, float, float, float]:
+    """``(K_p, K_i, K'_p, K'_i)`` for speed error ``e`` [rad/s] and its rate ``de``."""
+    kp_n, ki_n = infer(UNIVERSE * e / p.e_full, UNIVERSE * de / p.de_full)
+    return (p.kp_min + kp_n * (p.kp_max - p.kp_min), p.ki_min + ki_n * (p.ki_max - p.ki_min),
+            kp_n, ki_n)
 
 
 @dataclass
 class FuzzyPI:
-    """``step(w_target, w, dt, ff) -> T_e`` with ``.kp``, ``.ki`` and ``.terms``."""
+    """``step(w_target, w, dt) -> engine brake torque [Nm]``; ``.terms`` for telemetry."""
 
     params: FuzzyPiParams
     pi: PI = field(init=False)
     e_prev: float | None = None
+    de: float = 0.0  # rad/s^2, filtered error rate
     terms: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         p = self.params
-        self.pi = PI(p.kp0, p.ki0, p.u_min, p.u_max, p.integral_limit)
+        self.pi = PI(p.kp_min, p.ki_min, p.u_min, p.u_max, p.integral_limit)
 
-    def step(self, w_target: float, w: float, dt: float, ff: float = 0.0) -> float:
-        """Engine torque [Nm] that drives ``w`` [rad/s] to ``w_target``; ``ff`` feeds forward."""
+    def step(self, w_target: float, w: float, dt: float) -> float:
         p = self.params
-        e = w_target - w
-        ec = 0.0 if self.e_prev is None or dt <= 0.0 else (e - self.e_prev) / dt
+        e = w_target - w  # Eq. 21
+        if self.e_prev is not None and dt > 0.0:
+            raw = (e - self.e_prev) / dt
+            self.de += dt / (p.de_filter + dt) * (raw - self.de)
         self.e_prev = e
-        # The tables are read with the error as measured minus target: row NB is an engine
-        # far below its target, where they ask for a large Kp and a small Ki (fast pull-up
-        # without wind-up), and row PB an engine above it, where Kp falls to stop overshoot.
-        dkp_n, dki_n = infer(-e * p.e_scale, -ec * p.ec_scale)
-        self.pi.kp = max(p.kp0 + p.kp_scale * dkp_n, 0.0)  # large error: push harder
-        self.pi.ki = max(p.ki0 + p.ki_scale * dki_n, 0.0)  # near the target: remove offset
-        u = self.pi.step(e, dt, ff)
-        self.terms = {**self.pi.terms, "kp": self.pi.kp, "ki": self.pi.ki, "e": e, "ec": ec}
+        self.pi.kp, self.pi.ki, kp_n, ki_n = gains(p, e, self.de)
+        u = self.pi.step(e, dt)  # Eq. 20
+        self.terms = {**self.pi.terms, "kp": self.pi.kp, "ki": self.pi.ki, "kp_norm": kp_n,
+                      "ki_norm": ki_n, "e": e, "de": self.de}
         return u
 
     def reset(self) -> None:
-        """New synchronisation: empty integral, no error history."""
+        """A new synchronisation: empty integral, no error history."""
         self.pi.reset()
         self.e_prev = None
+        self.de = 0.0

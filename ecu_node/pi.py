@@ -1,8 +1,8 @@
 """A PI controller in the simple-pid mould: pure, clock-free, clamped, terms exposed.
 
 Gains may change between calls (the fuzzy tuner does that); the integral is the plain
-integral of the error from 0 to t (seed Eq. 20 as corrected in DESIGN.md), so a gain change
-rescales the integral term rather than being absorbed into a stored state.
+integral of the error from 0 to t (the paper's Eq. 20 prints its limits as "from t to 0"), so
+a gain change rescales the integral term rather than being absorbed into a stored state.
 """
 
 from __future__ import annotations
