@@ -1,17 +1,31 @@
-"""Group-preserving integrators (DESIGN.md, "The control").
+"""Group-preserving integrators on the Minkowski null cone (the paper's Eq. 17-19).
 
-Two pieces, both pure functions:
+The paper (Applied Sciences 2022, 12(16), 8317, Section 3.1.2): "The differential equations
+representing a nonlinear system can be converted into a Lie algebra in the augmented space of
+Minkowski. By using a group-preserving scheme with Cayley transformation and Pade approximation,
+the augmented state points can be updated to lie on the cone", and the Runge-Kutta method
+"guarantees an accuracy of O(h^4)".
 
-* :func:`gps_cayley_step` -- the first-order group-preserving scheme for ``x' = f(x, t)`` in R^n.
-  The state is embedded as ``X = (x, |x|)`` on the Minkowski null cone; the Cayley transform of
-  ``A = [[0, f/|x|], [f^T/|x|, 0]]`` (an element of so(n,1)) maps the cone onto itself and gives
-  ``x_{k+1} = x_k + eta_k f_k`` together with the propagated cone component ``X^0_{k+1}``.
-* :func:`gp_rk4_step` -- the fourth-order group-preserving Runge-Kutta for a scalar state. For
-  n = 1 the group is abelian and the scheme is classic RK4 on ``ln x``; it is exact for
-  ``x' = lambda x`` and keeps the sign of ``x`` (a speed never crosses zero numerically).
+For ``x' = f(x, t)`` in R^n the augmented state ``X = (x, X^0)`` with ``X^0 = |x|`` obeys the
+linear-looking ``X' = A X``, ``A = [[0, f/X^0], [f^T/X^0, 0]]``, an element of so(n, 1); the
+Cayley map ``cay(O) = (I - O/2)^-1 (I + O/2)`` takes so(n, 1) into the group SO(n, 1), which
+maps the null cone ``|x| = X^0`` onto itself. The schemes:
 
-Scalar states must be non-zero: ``x < 0`` is handled by symmetry (``ln|x|``, sign kept), ``x = 0``
-raises because the logarithmic coordinate does not exist there.
+* :func:`gps_cayley_step`: the first-order scheme, ``x_{k+1} = x_k + eta_k f_k``.
+* :func:`gp_rk4_step`: a fourth-order group-preserving Runge-Kutta (Runge-Kutta-Munthe-Kaas on
+  the Cayley map): classical RK4 on the Lie-algebra ODE ``O' = dcay^-1_O(A(cay(O) X_k))``,
+  ``dcay^-1_O(A) = (I - O/2) A (I + O/2)``, then ``X_{k+1} = cay(O) X_k``. Its four stage points
+  are the cone points of Eq. 17 and its slopes those of Eq. 19.
+* :func:`gp_rk4_scalar`: the same scheme for a scalar state (the paper's: the motor speed),
+  in closed form.
+
+The paper leaves the regulation coefficients ``lambda_k`` of Eq. 19 open ("the regulation
+coefficients for the corresponding slope values"). Here they are what the group makes of the
+stage points: for a scalar state ``x_k + lambda_{k,1} zeta_1`` is ``cay(tau A_1) X_k``, which
+gives ``lambda_{k,1} = tau / (1 - tau zeta_1 / (2 x_k))``; :func:`gp_rk4_scalar` returns
+all three. They tend to Eq. 17's ``tau, tau, h`` as ``h -> 0``.
+
+The state must not be zero (the cone's vertex, where ``A`` does not exist).
 """
 
 from __future__ import annotations
@@ -23,15 +37,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+Field = Callable[[FloatArray, float], FloatArray]  # f(x, t) -> dx/dt
 
 
 def gps_cayley_step(
     x: FloatArray, f_value: FloatArray, h: float, x0: float | None = None
 ) -> tuple[FloatArray, float]:
-    """One Cayley group-preserving step; returns ``(x_{k+1}, X^0_{k+1})``.
+    """One first-order Cayley group-preserving step; returns ``(x_{k+1}, X^0_{k+1})``.
 
-    ``x0`` is the cone component ``X^0_k`` (defaults to ``|x_k|``, i.e. a state on the cone).
-    The returned ``X^0_{k+1}`` equals ``|x_{k+1}|`` to rounding: the cone invariant.
+    ``x0`` is the cone component ``X^0_k`` (defaults to ``|x_k|``, a state on the cone).
     """
     x = np.asarray(x, dtype=float)
     f = np.asarray(f_value, dtype=float)
@@ -53,26 +67,106 @@ def gps_cayley_step(
     return x_next, x0_next
 
 
-def gp_rk4_step(x: float, f: Callable[[float, float], float], t: float, h: float) -> float:
-    """One fourth-order group-preserving RK step for scalar ``x' = f(t, x)`` (``x != 0``)."""
-    if x == 0.0:
-        raise ValueError("gp_rk4_step: x must be non-zero (RK4 runs on ln|x|)")
-    half = 0.5 * h
-    a1 = f(t, x) / x
-    x2 = x * math.exp(half * a1)
-    a2 = f(t + half, x2) / x2
-    x3 = x * math.exp(half * a2)
-    a3 = f(t + half, x3) / x3
-    x4 = x * math.exp(h * a3)
-    a4 = f(t + h, x4) / x4
-    return x * math.exp(h * (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0)
+def _generator(f: Field, big_x: FloatArray, t: float) -> FloatArray:
+    """``A(X, t)`` in so(n, 1) for the augmented point ``X = (x, X^0)``."""
+    n = big_x.size - 1
+    x0 = big_x[n]
+    if x0 == 0.0:
+        raise ValueError("gp_rk4_step: the state reached the cone's vertex (x = 0)")
+    b = np.asarray(f(big_x[:n], t), dtype=float) / x0
+    a = np.zeros((n + 1, n + 1))
+    a[:n, n] = b
+    a[n, :n] = b
+    return a
 
 
-def gp_rk4_integrate(
-    x: float, f: Callable[[float, float], float], t0: float, t1: float, n_steps: int
-) -> float:
-    """Integrate from ``t0`` to ``t1`` in ``n_steps`` equal steps (times as ``t0 + k h``)."""
+def _cayley_apply(omega: FloatArray, big_x: FloatArray) -> FloatArray:
+    """``cay(omega) X = (I - omega/2)^-1 (I + omega/2) X`` without forming the inverse."""
+    half = 0.5 * omega
+    solved = np.linalg.solve(np.eye(omega.shape[0]) - half, big_x + half @ big_x)
+    return np.asarray(solved, dtype=np.float64)
+
+
+def _dcay_inv(omega: FloatArray, a: FloatArray) -> FloatArray:
+    """``dcay^-1_omega(a) = (I - omega/2) a (I + omega/2)``."""
+    half = 0.5 * omega
+    eye = np.eye(omega.shape[0])
+    return (eye - half) @ a @ (eye + half)
+
+
+def gp_rk4_stages(x: FloatArray, f: Field, t: float, h: float,
+                  x0: float | None = None) -> tuple[FloatArray, float, list[FloatArray]]:
+    """One group-preserving RK4 step in R^n: ``(x_{k+1}, X^0_{k+1}, the four stage points)``."""
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    if not np.any(x):
+        raise ValueError("gp_rk4_step: x must be non-zero (|x| = 0 is the cone's vertex)")
+    big_x = np.append(x, math.sqrt(float(x @ x)) if x0 is None else float(x0))
+    tau = 0.5 * h
+    slopes = [_generator(f, big_x, t)]
+    stages = [big_x]
+    for coeff in (tau, tau, h):  # Eq. 17's tau, tau, h
+        omega = coeff * slopes[-1]
+        point = _cayley_apply(omega, big_x)
+        stages.append(point)
+        slopes.append(_dcay_inv(omega, _generator(f, point, t + coeff)))
+    k1, k2, k3, k4 = slopes
+    big_next = _cayley_apply(h / 6.0 * (k1 + 2.0 * (k2 + k3) + k4), big_x)
+    n = x.size
+    return big_next[:n], float(big_next[n]), [s[:n] for s in stages]
+
+
+def gp_rk4_step(x: FloatArray, f: Field, t: float, h: float,
+                x0: float | None = None) -> tuple[FloatArray, float]:
+    """One group-preserving RK4 step of ``x' = f(x, t)``; returns ``(x_{k+1}, X^0_{k+1})``."""
+    x_next, x0_next, _ = gp_rk4_stages(x, f, t, h, x0)
+    return x_next, x0_next
+
+
+def gp_rk4_integrate(x: FloatArray, f: Field, t0: float, t1: float,
+                     n_steps: int) -> tuple[FloatArray, float]:
+    """From ``t0`` to ``t1`` in ``n_steps`` equal steps (times as ``t0 + k h``), X^0 carried."""
     h = (t1 - t0) / n_steps
+    x = np.atleast_1d(np.asarray(x, dtype=float))
+    x0 = math.sqrt(float(x @ x))
     for k in range(n_steps):
-        x = gp_rk4_step(x, f, t0 + k * h, h)
-    return x
+        x, x0 = gp_rk4_step(x, f, t0 + k * h, h, x0)
+    return x, x0
+
+
+def _cay(z: float) -> float:
+    """The Cayley map of so(1, 1) acting on its cone ray: ``(1 + z/2) / (1 - z/2)``.
+
+    For ``|z| >= 2`` the image leaves the group's identity component (it would swap the
+    cone's two halves, the state changing sign): the step is too large.
+    """
+    if abs(z) >= 2.0:
+        raise ValueError(f"gp_rk4_scalar: step too large (Cayley argument |{z:g}| >= 2)")
+    return (1.0 + 0.5 * z) / (1.0 - 0.5 * z)
+
+
+def gp_rk4_scalar(x: float, zeta: Callable[[float, float], float], t: float,
+                  h: float) -> tuple[float, tuple[float, float, float]]:
+    """:func:`gp_rk4_step` for a scalar state in closed form: ``(x_{k+1}, lambda_k)``.
+
+    On the cone ray of ``x`` every element of so(1, 1) acts as a number, so the scheme is
+    arithmetic: ``g_i = zeta_i / x_i``, stage points ``x_k cay(z_i)``, the slopes corrected by
+    ``dcay^-1``, ``(1 - z_i^2 / 4)``. This is what the ECU runs every 2 ms (the general path
+    costs about 90 us there); a test holds the two to rounding. ``lambda_k`` are Eq. 19's
+    regulation coefficients of this step.
+    """
+    if x == 0.0:
+        raise ValueError("gp_rk4_scalar: x must be non-zero (the cone's vertex)")
+    tau = 0.5 * h
+    zeta1 = zeta(x, t)
+    slope = zeta1 / x  # g_1 (dcay^-1 at 0 is the identity)
+    total = slope
+    lambdas = []
+    prev_zeta = zeta1
+    for coeff, weight in ((tau, 2.0), (tau, 2.0), (h, 1.0)):
+        z = coeff * slope
+        point = x * _cay(z)
+        lambdas.append((point - x) / prev_zeta if prev_zeta != 0.0 else coeff)
+        prev_zeta = zeta(point, t + coeff)
+        slope = prev_zeta / point * (1.0 - 0.25 * z * z)
+        total += weight * slope
+    return x * _cay(h / 6.0 * total), (lambdas[0], lambdas[1], lambdas[2])

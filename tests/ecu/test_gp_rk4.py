@@ -1,4 +1,9 @@
-"""Group-preserving integrators: order of accuracy, exactness, cone invariant."""
+"""Group-preserving integrators (the paper's Eq. 17-19) on the compliant-shaft model of Eq. 16/18.
+
+The model: the motor side of the driveline behind its shaft,
+``J_m x' = T_m - T_c - (k_s theta_s + b_s (x/i - w_w)) / i`` and ``theta_s' = x/i - w_w``,
+with a varying motor torque and clutch torque, so the solution is no simple exponential.
+"""
 
 from __future__ import annotations
 
@@ -8,56 +13,123 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from ecu_node.gp_rk4 import gp_rk4_integrate, gp_rk4_step, gps_cayley_step
+from ecu_node.gp_rk4 import (
+    gp_rk4_integrate,
+    gp_rk4_scalar,
+    gp_rk4_stages,
+    gp_rk4_step,
+    gps_cayley_step,
+)
+
+J_M, RATIO, K_S, B_S, W_W = 0.8, 11.025, 20000.0, 300.0, 11.0
 
 
-def _logistic(t: float, x: float) -> float:
-    return x * (1.0 - x) + 0.3 * math.sin(t) * x
+def torques(t: float) -> tuple[float, float]:
+    """Motor torque and clutch drag on the driven plate [Nm] (slipping, rising)."""
+    return 380.0 + 60.0 * math.sin(9.0 * t), -40.0 - 120.0 * t
 
 
-def _reference(x0: float, t1: float) -> float:
-    # Fine-step RK4 (classic, not the scheme under test) as the reference solution.
-    x, n = x0, 4000
+def shaft_model(y: np.ndarray, t: float) -> np.ndarray:
+    """Eq. 16 with theta_s as the second state: (x', theta_s')."""
+    x, theta = y
+    t_m, t_c = torques(t)
+    shaft = K_S * theta + B_S * (x / RATIO - W_W)
+    return np.array([(t_m + t_c - shaft / RATIO) / J_M, x / RATIO - W_W])
+
+
+def classic_rk4(y: np.ndarray, t1: float, n: int) -> np.ndarray:
+    """The reference: classical RK4 (not the scheme under test) at a fine step."""
     h = t1 / n
     for k in range(n):
         t = k * h
-        k1 = _logistic(t, x)
-        k2 = _logistic(t + h / 2, x + h / 2 * k1)
-        k3 = _logistic(t + h / 2, x + h / 2 * k2)
-        k4 = _logistic(t + h, x + h * k3)
-        x += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
-    return x
+        k1 = shaft_model(y, t)
+        k2 = shaft_model(y + h / 2 * k1, t + h / 2)
+        k3 = shaft_model(y + h / 2 * k2, t + h / 2)
+        k4 = shaft_model(y + h * k3, t + h)
+        y = y + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+    return y
 
 
-def test_order_of_accuracy_is_four() -> None:
-    x0, t1 = 0.1, 4.0
-    ref = _reference(x0, t1)
-    steps = np.array([10, 20, 40, 80, 160])
-    errors = np.array([abs(gp_rk4_integrate(x0, _logistic, 0.0, t1, int(n)) - ref) for n in steps])
-    slope = np.polyfit(np.log(t1 / steps), np.log(errors), 1)[0]
-    assert 3.7 <= slope <= 4.3, f"measured order {slope:.2f}, errors {errors}"
+Y0 = np.array([122.5, 0.19])  # 1170 r/min, the twist that carries ~380 Nm at the motor
+T1 = 0.4
 
 
-@pytest.mark.parametrize("lam", [-3.0, -0.5, 0.7, 2.0])
-@pytest.mark.parametrize("x0", [1170.0, -2.5])
-def test_exact_for_linear_growth(lam: float, x0: float) -> None:
-    x = gp_rk4_integrate(x0, lambda _t, x: lam * x, 0.0, 1.0, 7)
-    assert_allclose(x, x0 * math.exp(lam), rtol=1e-12)
+def test_order_of_accuracy_is_four_on_the_shaft_model() -> None:
+    reference = classic_rk4(Y0, T1, 40000)
+    steps = np.array([64, 128, 256, 512])
+    errors = np.array([np.max(np.abs(gp_rk4_integrate(Y0, shaft_model, 0.0, T1, int(n))[0]
+                                     - reference)) for n in steps])
+    order = np.polyfit(np.log(T1 / steps), np.log(errors), 1)[0]
+    assert 3.7 <= order <= 4.3, f"measured order {order:.2f}, errors {errors}"
 
 
-def test_negative_state_by_symmetry() -> None:
-    f_pos = lambda t, x: -0.8 * x + 0.1 * math.cos(t) * x  # noqa: E731
-    a = gp_rk4_step(3.0, f_pos, 0.2, 0.01)
-    b = gp_rk4_step(-3.0, f_pos, 0.2, 0.01)
-    assert_allclose(b, -a, rtol=1e-15)
+def test_the_augmented_state_stays_on_the_cone() -> None:
+    """X = (x, X^0) is carried by the group, never renormalised: |x| = X^0 to rounding."""
+    y, x0 = Y0.copy(), float(np.linalg.norm(Y0))
+    h = 0.002
+    for k in range(2000):
+        _, _, points = gp_rk4_stages(y, shaft_model, k * h, h, x0)
+        y, x0 = gp_rk4_step(y, shaft_model, k * h, h, x0)
+        assert_allclose(np.linalg.norm(y), x0, rtol=1e-12)
+    assert len(points) == 4  # Eq. 17's four points
 
 
-def test_zero_state_is_rejected() -> None:
+def motor_zeta(theta_rate: float):  # noqa: ANN201
+    """Eq. 18's scalar slope, theta_s a function of time along its rate (as the ECU uses it)."""
+    def zeta(x: float, t: float) -> float:
+        t_m, t_c = torques(t)
+        shaft = K_S * (Y0[1] + theta_rate * t) + B_S * (x / RATIO - W_W)
+        return (t_m + t_c - shaft / RATIO) / J_M
+    return zeta
+
+
+@pytest.mark.parametrize("h", [0.002, 0.007, 0.05])
+def test_scalar_closed_form_is_the_general_scheme(h: float) -> None:
+    zeta = motor_zeta(0.02)
+    general = gp_rk4_step(np.array([Y0[0]]), lambda x, t: np.array([zeta(float(x[0]), t)]),
+                          0.1, h)[0][0]
+    closed, _ = gp_rk4_scalar(float(Y0[0]), zeta, 0.1, h)
+    assert_allclose(closed, general, rtol=1e-13)
+
+
+def test_scalar_scheme_is_fourth_order_on_eq_18() -> None:
+    zeta = motor_zeta(0.02)
+    fine = float(Y0[0])
+    n_ref = 20000
+    for k in range(n_ref):
+        fine, _ = gp_rk4_scalar(fine, zeta, k * T1 / n_ref, T1 / n_ref)
+    errors = []
+    steps = (8, 16, 32, 64)
+    for n in steps:
+        x = float(Y0[0])
+        for k in range(n):
+            x, _ = gp_rk4_scalar(x, zeta, k * T1 / n, T1 / n)
+        errors.append(abs(x - fine))
+    order = np.polyfit(np.log(T1 / np.array(steps)), np.log(errors), 1)[0]
+    assert 3.7 <= order <= 4.3, f"measured order {order:.2f}, errors {errors}"
+
+
+def test_regulation_coefficients_tend_to_eq_17s_points() -> None:
+    """lambda_{k,1} = tau / (1 - tau zeta_1 / (2 x_k)); all three -> (tau, tau, h) as h -> 0."""
+    zeta = motor_zeta(0.02)
+    x = float(Y0[0])
+    for h in (0.1, 0.01, 0.001):
+        _, lam = gp_rk4_scalar(x, zeta, 0.0, h)
+        tau = h / 2
+        assert_allclose(lam[0], tau / (1.0 - tau * zeta(x, 0.0) / (2.0 * x)), rtol=1e-10)
+        assert_allclose(np.array(lam) / np.array([tau, tau, h]), 1.0, atol=2.0 * h)
+
+
+def test_zero_state_and_oversized_steps_are_rejected() -> None:
     with pytest.raises(ValueError, match="non-zero"):
-        gp_rk4_step(0.0, lambda _t, x: x, 0.0, 0.1)
+        gp_rk4_step(np.zeros(2), shaft_model, 0.0, 0.1)
+    with pytest.raises(ValueError, match="non-zero"):
+        gp_rk4_scalar(0.0, lambda x, t: x, 0.0, 0.1)
+    with pytest.raises(ValueError, match="too large"):  # the step would flip the state's sign
+        gp_rk4_scalar(1.0, lambda x, t: -100.0 * x, 0.0, 0.05)
 
 
-def test_cayley_keeps_the_null_cone() -> None:
+def test_cayley_step_keeps_the_null_cone() -> None:
     rng = np.random.default_rng(7)
     x = rng.normal(size=3)
     x0 = float(np.linalg.norm(x))
@@ -67,7 +139,7 @@ def test_cayley_keeps_the_null_cone() -> None:
         assert_allclose(np.linalg.norm(x), x0, rtol=1e-12)
 
 
-def test_cayley_is_first_order_consistent() -> None:
+def test_cayley_step_is_first_order_consistent() -> None:
     # x' = -x in R^2: one small step matches x e^{-h} to O(h^2).
     x = np.array([1.0, 2.0])
     for h in (1e-2, 1e-3):
@@ -75,6 +147,6 @@ def test_cayley_is_first_order_consistent() -> None:
         assert np.max(np.abs(x1 - x * math.exp(-h))) < 2 * h * h * np.linalg.norm(x)
 
 
-def test_cayley_rejects_oversized_step() -> None:
+def test_cayley_step_rejects_oversized_step() -> None:
     with pytest.raises(ValueError, match="too large"):
         gps_cayley_step(np.array([1.0]), np.array([10.0]), 1.0)
