@@ -1,165 +1,297 @@
-"""SMC and GP-SMC on a small rigid test driveline (not the plant node)."""
+"""SMC (the paper's Eq. 12-14) and GP-SMC (Eq. 16-19) on small test drivelines (not the plant).
+
+The paper: "A Novel Coordinated Control Strategy for Parallel Hybrid Electric Vehicles during
+Clutch Slipping Process", Applied Sciences 2022, 12(16), 8317.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
+import pytest
 from numpy.testing import assert_allclose
 
 from ecu_node.gp_smc import GpSlidingModeController, GpSmcParams
-from ecu_node.smc import SlidingModeController, SmcParams, torque_limit
+from ecu_node.smc import (
+    MotorInputs,
+    SlidingModeController,
+    SmcParams,
+    SurfaceParams,
+    theta,
+    torque_limit,
+)
 
 RATIO = 2.25 * 4.9
-MASS, R_W, J_M, J_W = 15000.0, 0.5, 0.8, 70.0
-J_EQ = SmcParams.reflected_inertia(J_M, J_W, MASS, R_W, RATIO)
+MASS, R_W, J_M, J_E, J_W = 15000.0, 0.5, 0.8, 1.5, 70.0
+J_WHEEL = J_W + MASS * R_W**2  # the vehicle's inertia at the wheels
+K_S, B_S = 20000.0, 300.0
 DT = 0.002
-
-
-def road_torque(w_m: float) -> float:
-    """Rolling + aero torque at the wheels [Nm] for motor speed w_m (rad/s)."""
-    v = w_m * R_W / RATIO
-    return (MASS * 9.81 * 0.008 + 0.5 * 1.2 * 4.5 * v * v) * R_W
-
-
-def road_gradient(w_m: float) -> float:
-    v = w_m * R_W / RATIO
-    return 1.2 * 4.5 * v * R_W * R_W / RATIO
-
-
-@dataclass
-class RigidDriveline:
-    """J_eq dw/dt = T_m + T_c - T_road/ratio, motor torque through a first-order lag."""
-
-    w: float
-    lag: float = 0.0
-    t_m: float = 0.0
-    j_eq: float = J_EQ * 1.1  # the test plant is 10 % heavier than the controller believes
-    history: list[float] = field(default_factory=list)
-
-    def advance(self, t_cmd: float, t_c: float, dt: float, substeps: int = 4) -> None:
-        h = dt / substeps
-        for _ in range(substeps):
-            if self.lag > 0.0:
-                self.t_m += (t_cmd - self.t_m) * (1.0 - math.exp(-h / self.lag))
-            else:
-                self.t_m = t_cmd
-            self.w += h * (self.t_m + t_c - road_torque(self.w) / RATIO) / self.j_eq
+SURFACE = SurfaceParams(k=1.0, alpha=3.33, chi=150.0, sigma=1.0)
 
 
 def smc_params(**over: float) -> SmcParams:
-    base = dict(j_eq=J_EQ, ratio=RATIO, lam=5.0, k=150.0, sigma=0.5, t_max=850.0, p_max=95e3)
+    base = dict(surface=SURFACE, j_m=J_M, j_e=J_E, j_w=J_WHEEL, ratio=RATIO, b_m=0.0, b_w=0.0,
+                t_max=850.0, p_max=95e3)
     base.update(over)
     return SmcParams(**base)
 
 
-def clutch_ramp(t: float) -> float:
-    """Clutch torque on the driven plate: braking, ramping to -300 Nm over 0.3 s."""
-    return -300.0 * min(max(t - 0.1, 0.0) / 0.3, 1.0)
+def gp_params(horizon: float = 0.007, **over: float) -> GpSmcParams:
+    return GpSmcParams(smc=smc_params(**over), k_s=K_S, b_s=B_S, horizon=horizon,
+                       motor_lag=0.005, rate_filter=0.02)
 
 
-def reference(t: float) -> tuple[float, float]:
-    dw = 0.3 / R_W * RATIO  # 0.3 m/s^2 vehicle acceleration
-    return 120.0 + dw * t, dw
+def road_torque(v: float) -> float:
+    """Rolling + aero torque at the wheels [Nm] at vehicle speed v [m/s]."""
+    return (MASS * 9.81 * 0.008 + 0.5 * 1.2 * 4.5 * v * v) * R_W
 
 
-def run(
-    controller, lag: float, delay_steps: int, w0: float = 118.0, seconds: float = 2.0
-) -> dict[str, np.ndarray]:
-    plant = RigidDriveline(w=w0, lag=lag)
-    plant.t_m = plant.j_eq * reference(0.0)[1] + road_torque(w0) / RATIO  # start in balance
+def inputs(x: float, t: float, **over: float) -> MotorInputs:
+    a = 0.46  # m/s^2 along the cycle
+    x_d_rate = a / R_W * RATIO
+    base = dict(x=x, x_d=120.0 + x_d_rate * t, x_d_rate=x_d_rate, t=t, t_c=-80.0,
+                w_w=x / RATIO, t_load=road_torque(x / RATIO * R_W))
+    base.update(over)
+    return MotorInputs(**base)
+
+
+@pytest.mark.parametrize(("x0", "x_d0"), [(121.3, 120.0), (118.0, 120.0), (120.0, 120.0)])
+def test_m0_puts_the_state_on_the_surface_at_the_slip_start(x0: float, x_d0: float) -> None:
+    smc, gp = SlidingModeController(smc_params()), GpSlidingModeController(gp_params())
+    smc.reset(x0, x_d0)
+    gp.reset(x0, x_d0, 10.0, 300.0)
+    for surface in (smc.surface, gp.surface):
+        assert surface.m0 == pytest.approx(SURFACE.k * (x0 - x_d0))
+        assert surface.s(x0, x_d0, 0.0) == 0.0
+    # ... and S = 0 means x on x* = x_d + (x0 - x_d0) exp(-alpha t)
+    t = 0.4
+    x_star = 125.0 + (x0 - x_d0) * math.exp(-SURFACE.alpha * t)
+    assert smc.surface.s(x_star, 125.0, t) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_every_term_of_eq_13() -> None:
+    p = smc_params(b_m=0.7, b_w=12.0)
+    smc = SlidingModeController(p)
+    smc.reset(121.0, 120.0)  # M0 = 1 rad/s
+    m = inputs(121.4, 0.2, t_c=-95.0, w_w=10.9, t_load=700.0)
+    u = smc.step(m)
+    k, alpha, chi, sigma = SURFACE.k, SURFACE.alpha, SURFACE.chi, SURFACE.sigma
+    lagrange = 1.0 * math.exp(-alpha * 0.2)  # M0 exp(-alpha t)
+    x_star_rate = m.x_d_rate - lagrange * alpha / k
+    s = k * (m.x - m.x_d) - lagrange
+    expected = {
+        "J_m x_d'": J_M * m.x_d_rate,
+        "-(J_m/k) M0 alpha exp(-alpha t)": -J_M / k * lagrange * alpha,
+        "b_m x": 0.7 * m.x,
+        "-T_c": 95.0,
+        "-d": 0.0,
+        "wheel side": (J_WHEEL * x_star_rate / RATIO + 12.0 * 10.9 + 700.0) / RATIO,
+        "-chi theta(s)": -chi * s / (abs(s) + sigma),
+    }
+    for name, value in expected.items():
+        assert smc.terms[name] == pytest.approx(value, rel=1e-12, abs=1e-12), name
+    assert u == pytest.approx(sum(expected.values()), rel=1e-12)
+    assert smc.s == pytest.approx(s)
+
+
+def test_locked_the_engine_turns_with_the_motor() -> None:
+    smc = SlidingModeController(smc_params())
+    smc.reset(121.0, 120.0)
+    free, locked = (smc.step(inputs(121.0, 0.1, locked=flag)) for flag in (False, True))
+    rate = inputs(121.0, 0.1).x_d_rate - math.exp(-SURFACE.alpha * 0.1) * SURFACE.alpha
+    assert locked - free == pytest.approx(J_E * rate, rel=1e-9)
+
+
+def test_theta_is_a_bounded_continuous_sign() -> None:
+    s = np.linspace(-20.0, 20.0, 4001)
+    values = np.array([theta(float(v), 0.5) for v in s])
+    assert np.all(np.abs(values) < 1.0) and np.all(np.diff(values) > 0)
+    assert theta(0.0, 0.5) == 0.0 and theta(100.0, 0.5) > 0.99
+
+
+def test_smc_never_exceeds_the_motor_limits() -> None:
+    smc = SlidingModeController(smc_params(t_max=300.0, p_max=36e3))
+    smc.reset(100.0, 120.0)
+    for k in range(200):
+        m = inputs(100.0 + 0.1 * k, k * DT, t_c=-600.0)
+        u = smc.step(m)
+        assert abs(u) <= torque_limit(300.0, 36e3, m.x) + 1e-9
+    assert smc.terms["saturated"] == 1.0
+
+
+@dataclass
+class Driveline:
+    """Motor | compliant shaft | vehicle, the clutch torque an input; motor torque through a
+    first-order lag (0 = none). Integrated with RK4 at a quarter of the control step."""
+
+    x: float  # motor speed
+    theta: float  # shaft twist
+    w_w: float  # wheel speed
+    lag: float = 0.005
+    t_m: float = 0.0
+    rigid: bool = False  # True: the shaft infinitely stiff (the SMC's own model)
+
+    def accelerations(self, state: np.ndarray, t_m: float, t_c: float) -> np.ndarray:
+        x, th, w = state
+        if self.rigid:
+            a = (t_m + t_c - road_torque(w * R_W) / RATIO) / (J_M + J_WHEEL / RATIO**2)
+            return np.array([a, 0.0, a / RATIO])
+        shaft = K_S * th + B_S * (x / RATIO - w)
+        return np.array([(t_m + t_c - shaft / RATIO) / J_M, x / RATIO - w,
+                         (shaft - road_torque(w * R_W)) / J_WHEEL])
+
+    def advance(self, t_cmd: float, t_c: float, dt: float, sub: int = 4) -> float:
+        """Integrate over dt; returns the vehicle acceleration at the end [m/s^2]."""
+        h = dt / sub
+        for _ in range(sub):
+            if self.lag > 0.0:
+                self.t_m += (t_cmd - self.t_m) * (1.0 - math.exp(-h / self.lag))
+            else:
+                self.t_m = t_cmd
+            y = np.array([self.x, self.theta, self.w_w])
+            k1 = self.accelerations(y, self.t_m, t_c)
+            k2 = self.accelerations(y + h / 2 * k1, self.t_m, t_c)
+            k3 = self.accelerations(y + h / 2 * k2, self.t_m, t_c)
+            k4 = self.accelerations(y + h * k3, self.t_m, t_c)
+            self.x, self.theta, self.w_w = (float(v) for v in
+                                            y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
+        state = np.array([self.x, self.theta, self.w_w])
+        return float(self.accelerations(state, self.t_m, t_c)[2]) * R_W
+
+
+def clutch_torque(t: float) -> float:
+    """Drag on the driven plate: the kiss point in 25 ms, a ramp, and at 0.6 s the plates
+    cross and the sign flips (the engine overtakes the motor)."""
+    drag = (31.0 * (1.0 - math.exp(-t / 0.025)) + 103.0 * t)
+    return -drag if t < 0.6 else drag
+
+
+def balanced_driveline(**kw: object) -> Driveline:
+    """Accelerating at the cycle's 0.46 m/s^2 with the shaft carrying that, clutch open."""
+    a = 0.46
+    w_w = 120.0 / RATIO
+    shaft = J_WHEEL * a / R_W + road_torque(w_w * R_W)
+    plant = Driveline(x=120.0, theta=shaft / K_S, w_w=w_w, **kw)  # type: ignore[arg-type]
+    plant.t_m = J_M * a / R_W * RATIO + shaft / RATIO
+    return plant
+
+
+def run(controller: SlidingModeController | GpSlidingModeController, plant: Driveline,
+        seconds: float = 1.0) -> dict[str, np.ndarray]:
+    x_d_rate = 0.46 / R_W * RATIO
     if isinstance(controller, GpSlidingModeController):
-        controller.reset(plant.t_m)
-    seen = [plant.w] * (delay_steps + 1)
-    log: dict[str, list[float]] = {"e": [], "s": [], "u": [], "limit": []}
-    for k in range(int(seconds / DT)):
+        controller.reset(plant.x, 120.0, x_d_rate, plant.t_m)
+    else:
+        controller.reset(plant.x, 120.0)
+    log: dict[str, list[float]] = {"s": [], "jerk_a": [], "x": [], "theta_error": []}
+    for k in range(round(seconds / DT)):
         t = k * DT
-        w_meas = seen[0]
-        w_ref, dw_ref = reference(t)
-        t_c = clutch_ramp(t)
+        t_c = clutch_torque(t)
+        m = MotorInputs(x=plant.x, x_d=120.0 + x_d_rate * t, x_d_rate=x_d_rate, t=t, t_c=t_c,
+                        w_w=plant.w_w, t_load=road_torque(plant.w_w * R_W))
         if isinstance(controller, GpSlidingModeController):
-            u = controller.step(w_meas, w_ref, dw_ref, t_c, road_torque(w_meas), DT,
-                                road_gradient(w_meas))
+            u = controller.step(m, DT)
+            log["theta_error"].append(controller.theta_s - plant.theta)
         else:
-            u = controller.step(w_meas, w_ref, dw_ref, t_c, road_torque(w_meas), DT)
-        plant.advance(u, t_c, DT)
-        seen = seen[1:] + [plant.w]
-        log["e"].append(plant.w - reference(t + DT)[0])
+            u = controller.step(m)
+        log["jerk_a"].append(plant.advance(u, t_c, DT))
         log["s"].append(controller.s)
-        log["u"].append(u)
-        p = controller.params if isinstance(controller, SlidingModeController) else \
-            controller.params.smc
-        log["limit"].append(torque_limit(p.t_max, p.p_max, w_meas))
+        log["x"].append(plant.x)
     return {key: np.array(val) for key, val in log.items()}
 
 
-def test_sliding_variable_converges_under_clutch_disturbance() -> None:
-    out = run(SlidingModeController(smc_params()), lag=0.0, delay_steps=0)
-    s = np.abs(out["s"])
-    windows = s[: 1000].reshape(10, 100).max(axis=1)  # 0.2 s windows over the first 2 s
-    assert s[0] > 1.0
-    assert np.all(np.diff(windows[:4]) < 0), windows  # reaching phase: |s| falls
-    assert windows[-1] < 0.05 * s[0]  # then stays in a small band
-    assert np.max(np.abs(out["e"][-200:])) < 0.1
+def test_smc_on_its_own_rigid_model_stays_on_the_surface() -> None:
+    """Eq. 13 makes dS/dt = 0: on the rigid model the law assumes (no lag), starting off the
+    cycle, S stays near 0 and x follows x* = x_d + e0 exp(-alpha t) (no reaching phase)."""
+    plant = balanced_driveline(lag=0.0, rigid=True)
+    plant.x = 121.5  # 1.5 rad/s above the cycle at the slip start
+    out = run(SlidingModeController(smc_params()), plant)
+    t = np.arange(len(out["x"])) * DT + DT
+    x_star = 120.0 + 0.46 / R_W * RATIO * t + 1.5 * np.exp(-SURFACE.alpha * t)
+    assert np.max(np.abs(out["s"])) < 0.02
+    assert np.max(np.abs(out["x"] - x_star)) < 0.02
 
 
-def test_smc_never_exceeds_motor_limits() -> None:
-    params = smc_params(k=2000.0, t_max=300.0, p_max=36e3)  # forces saturation
-    out = run(SlidingModeController(params), lag=0.0, delay_steps=0)
-    assert np.any(np.abs(out["u"]) >= out["limit"] - 1e-9)  # the limits were reached ...
-    assert np.all(np.abs(out["u"]) <= out["limit"] + 1e-9)  # ... and never exceeded
+def test_gp_smc_observer_follows_the_shaft_twist() -> None:
+    plant = balanced_driveline()
+    out = run(GpSlidingModeController(gp_params()), plant)
+    twist = K_S * np.abs(out["theta_error"])  # as a shaft torque error at the wheels [Nm]
+    assert np.max(twist) < 5.0  # of ~4500 Nm carried
 
 
-def test_integral_frozen_while_saturated() -> None:
-    ctl = SlidingModeController(smc_params(t_max=10.0))
-    for _ in range(50):
-        ctl.step(100.0, 110.0, 0.0, 0.0, 0.0, DT)
-    assert ctl.terms["saturated"] == 1.0
-    assert ctl.integral == 0.0
+def test_gp_smc_without_horizon_is_eq_13_with_the_shaft_of_eq_16() -> None:
+    gp = GpSlidingModeController(gp_params(horizon=0.0))
+    gp.reset(121.0, 120.0, 10.0, 380.0)
+    smc = SlidingModeController(smc_params())
+    smc.reset(121.0, 120.0)
+    m = inputs(121.2, 0.0)
+    u_gp, u_smc = gp.step(m, DT), smc.step(m)
+    shaft = K_S * gp.theta_s + B_S * (m.x / RATIO - m.w_w)
+    assert gp.terms["wheel side"] == pytest.approx(shaft / RATIO, rel=1e-12)
+    same = ("J_m x_d'", "-(J_m/k) M0 alpha exp(-alpha t)", "b_m x", "-T_c", "-d",
+            "-chi theta(s)")
+    assert all(gp.terms[name] == smc.terms[name] for name in same)
+    assert u_gp - u_smc == pytest.approx(gp.terms["wheel side"] - smc.terms["wheel side"])
 
 
-def test_smc_equivalent_control_holds_the_surface() -> None:
-    # On the nominal model with s = 0 and no error, the switching term is zero and the
-    # torque is exactly what the model needs: J_eq dw_ref - T_c + T_road / ratio.
-    ctl = SlidingModeController(smc_params())
-    u = ctl.step(120.0, 120.0, 2.0, -100.0, 400.0, DT)
-    assert_allclose(u, J_EQ * 2.0 + 100.0 + 400.0 / RATIO, rtol=1e-12)
-    assert ctl.terms["switching"] == 0.0
+def test_gp_smc_state_is_the_solution_of_eq_16_over_the_step() -> None:
+    """The state the law is evaluated at is x(t + h) of Eq. 16/18 under the torque in flight:
+    checked against a fine classical RK4 of the same equation (one 7 ms group-preserving step
+    against 7000 small ones: the motor's 5 ms lag inside the step costs it 4e-4 rad/s)."""
+    p = gp_params(horizon=0.007)
+    gp = GpSlidingModeController(p)
+    gp.reset(121.0, 120.0, 10.0, 380.0)
+    gp.t_cmd_prev = 450.0  # a new command on its way through the 5 ms lag
+    m = inputs(121.0, 0.05, w_w=10.97)
+    gp.twist_rate_prev = m.x / RATIO - m.w_w  # no observer update inside this step
+    rate = m.x / RATIO - m.w_w
+    theta0 = gp.theta_s + rate * DT  # the observer's trapezoid over the last step
+    gp.step(m, DT)
+
+    def f(tau: float, x: float) -> float:
+        t_m = 450.0 + (380.0 - 450.0) * math.exp(-tau / 0.005)
+        shaft = K_S * (theta0 + rate * tau) + B_S * (x / RATIO - m.w_w)
+        return (t_m + m.t_c - shaft / RATIO) / J_M
+
+    x, n = m.x, 7000
+    h = 0.007 / n
+    for i in range(n):
+        tau = i * h
+        k1 = f(tau, x)
+        k2 = f(tau + h / 2, x + h / 2 * k1)
+        k3 = f(tau + h / 2, x + h / 2 * k2)
+        k4 = f(tau + h, x + h * k3)
+        x += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+    assert abs(x - m.x) > 0.3  # the step moves the speed ...
+    assert gp.x_pred == pytest.approx(x, abs=1e-3)  # ... and the scheme follows it
 
 
-def gp_params(lag: float, sample: float, **over: float) -> GpSmcParams:
-    return GpSmcParams(smc=smc_params(**over), sample_delay=sample, motor_lag=lag,
-                       rate_filter=0.02)
+def test_gp_smc_holds_the_surface_closer_than_smc_on_a_compliant_driveline() -> None:
+    """Same surface, gains and plant (compliant shaft, 5 ms motor lag, 2 ms sampling, the
+    clutch's kiss, ramp and sign flip): GP-SMC's |S| (of the measured state) and the vehicle's
+    jerk are smaller. Measured: |S| 0.37 against 0.71, jerk 0.54 against 0.69 m/s^3."""
+    smc = run(SlidingModeController(smc_params()), balanced_driveline())
+    gp = run(GpSlidingModeController(gp_params()), balanced_driveline())
+    assert np.max(np.abs(gp["s"])) < 0.6 * np.max(np.abs(smc["s"]))
+    jerk_smc = np.max(np.abs(np.diff(smc["jerk_a"]) / DT))
+    jerk_gp = np.max(np.abs(np.diff(gp["jerk_a"]) / DT))
+    assert jerk_gp < 0.85 * jerk_smc, (jerk_gp, jerk_smc)
 
 
-def test_prediction_exact_for_exponential_model() -> None:
-    # No torques, purely viscous load T_road = c * w: w(t) = w0 exp(-c t / (ratio J_eq)).
-    c = 40.0
-    ctl = GpSlidingModeController(gp_params(lag=0.010, sample=0.002))
-    w0 = 150.0
-    w_pred = ctl.predict(w0, t_c=0.0, t_road=c * w0, road_gradient=c)
-    assert_allclose(w_pred, w0 * math.exp(-c * 0.012 / (RATIO * J_EQ)), rtol=1e-12)
+def test_both_laws_share_the_surface_from_the_calibration() -> None:
+    from ecu_node.calibration import calibrate
+    from ecu_node.params import nominal_from_config
+    from hevhil.config import load_config
 
-
-def test_prediction_follows_the_torque_in_flight() -> None:
-    # Constant net torque on its way through the lag: the analytic speed gain over d.
-    ctl = GpSlidingModeController(gp_params(lag=0.010, sample=0.002))
-    ctl.t_m_model, ctl.t_cmd_prev = 0.0, 300.0
-    d, lag = 0.012, 0.010
-    impulse = 300.0 * (d - lag * (1.0 - math.exp(-d / lag)))  # integral of the lagged torque
-    w_pred = ctl.predict(120.0, t_c=0.0, t_road=0.0)
-    assert_allclose(w_pred, 120.0 + impulse / J_EQ, rtol=1e-6)
-
-
-def test_gp_smc_beats_smc_under_loop_delay() -> None:
-    lag, steps = 0.010, 1
-    gains = dict(k=300.0, sigma=0.2, lam=8.0)
-    # Start on the reference and in torque balance: the error comes from the clutch ramp
-    # arriving through a 2 ms sample delay and a 10 ms motor lag.
-    smc = run(SlidingModeController(smc_params(**gains)), lag, steps, w0=120.0)
-    gp = run(GpSlidingModeController(gp_params(lag, DT * steps, **gains)), lag, steps, w0=120.0)
-    peak_smc = np.max(np.abs(smc["e"]))
-    peak_gp = np.max(np.abs(gp["e"]))
-    assert peak_gp < 0.6 * peak_smc, (peak_gp, peak_smc)
-    assert np.all(np.abs(gp["u"]) <= gp["limit"] + 1e-9)
+    config = load_config("config")
+    cal = calibrate(nominal_from_config(config.vehicle, config.scenario), config.scenario,
+                    config.controllers)
+    assert cal.gp_smc.smc is cal.smc  # k, alpha, chi, sigma and the nominal model: one object
+    assert replace(cal.smc.surface) == SurfaceParams(
+        k=config.controllers["surface"]["k"], alpha=config.controllers["surface"]["alpha_per_s"],
+        chi=config.controllers["surface"]["chi_nm"],
+        sigma=config.controllers["surface"]["sigma_rad_s"])
+    assert cal.gp_smc.k_s == config.vehicle["shaft"]["stiffness"]
+    assert_allclose(cal.smc.j_w, J_WHEEL)
