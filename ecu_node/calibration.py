@@ -2,6 +2,8 @@
 
 controllers.yaml holds gains in the units its keys name; this module converts them, together
 with the nominal vehicle data, into the small frozen dataclasses the control laws take.
+Case II's SMC and case III's GP-SMC are built from one ``surface`` section, so the two share
+``k``, ``alpha``, ``chi`` and ``sigma`` by construction.
 """
 
 from __future__ import annotations
@@ -18,17 +20,7 @@ from ecu_node.gp_smc import GpSmcParams
 from ecu_node.mode_manager import ModeParams
 from ecu_node.params import Nominal
 from ecu_node.pi import PI
-from ecu_node.smc import SmcParams
-
-
-@dataclass(frozen=True)
-class SyncParams:
-    """Case III synchronisation settings."""
-
-    sync_time: float  # s
-    overshoot: float  # rad/s
-    profile: str  # "ramp" or "coordinated"
-    coordinated_force: float  # N
+from ecu_node.smc import SmcParams, SurfaceParams
 
 
 @dataclass(frozen=True)
@@ -40,51 +32,47 @@ class Calibration:
     smc: SmcParams
     gp_smc: GpSmcParams
     fuzzy: FuzzyPiParams
-    sync: SyncParams
     idle: Mapping[str, float]
     anti_jerk: Mapping[str, float]
-    ref_merge: float  # s, time constant of the SMC reference merging into the cycle
 
 
 def calibrate(n: Nominal, scenario: Mapping[str, Any], c: Mapping[str, Any]) -> Calibration:
     """Build every parameter object from nominal data, the scenario and controllers.yaml."""
-    smc = SmcParams(j_eq=n.j_eq, ratio=n.ratio, lam=c["smc"]["lambda_per_s"],
-                    k=c["smc"]["k_nm"], sigma=c["smc"]["sigma_rad_s"],
-                    t_max=n.motor_t_max, p_max=n.motor_p_max)
-    fz = c["fuzzy_pi"]
-    mode = c["mode"]
+    sf = c["surface"]
+    surface = SurfaceParams(k=sf["k"], alpha=sf["alpha_per_s"], chi=sf["chi_nm"],
+                            sigma=sf["sigma_rad_s"])
+    smc = SmcParams(surface=surface, j_m=n.j_m, j_e=n.j_e, j_w=n.j_wheel_side, ratio=n.ratio,
+                    b_m=n.b_m, b_w=n.b_w, t_max=n.motor_t_max, p_max=n.motor_p_max)
+    fz, mode, dr = c["fuzzy_pi"], c["mode"], c["driver"]
     return Calibration(
-        driver=DriverParams(kp=c["driver"]["kp"], ki=c["driver"]["ki"],
-                            integral_limit=c["driver"]["integral_limit_m"],
-                            accel_filter=c["driver"]["accel_filter_s"]),
+        driver=DriverParams(kp=dr["kp"], ki=dr["ki"], integral_limit=dr["integral_limit_m"],
+                            accel_filter=dr["accel_filter_s"], pedal_lag=dr["pedal_lag_s"]),
         ems=EmsParams(engine_share=c["ems"]["engine_share"],
                       engine_torque_limit=c["ems"]["engine_torque_limit_nm"],
+                      engine_rate=c["ems"]["engine_rate_nm_per_s"],
                       engine_t_max=n.engine_t_max, engine_p_max=n.engine_p_max,
                       motor_t_max=n.motor_t_max, motor_p_max=n.motor_p_max),
         mode=ModeParams(v_on=scenario["v_e_max_kmh"], hysteresis=scenario["hysteresis_kmh"],
                         idle_rpm=mode["idle_rpm"], started_fraction=mode["started_fraction"],
                         start_timeout=mode["start_timeout_s"], sync_time=mode["sync_time_s"],
-                        slip_timeout=mode["slip_timeout_s"], lock_blend=mode["lock_blend_s"],
+                        slip_timeout=mode["slip_timeout_s"],
+                        lock_confirm=mode["lock_confirm_s"], lock_blend=mode["lock_blend_s"],
                         retry_delay=mode["retry_delay_s"]),
         clutch=ClutchSchedule(kiss_force=c["clutch"]["kiss_force_n"],
                               ramp_rate=c["clutch"]["ramp_rate_n_per_s"],
                               lock_rate=c["clutch"]["lock_rate_n_per_s"],
                               max_force=n.clutch_max_force),
         smc=smc,
-        gp_smc=GpSmcParams(smc=smc, sample_delay=c["gp_smc"]["sample_delay_s"],
-                           motor_lag=c["gp_smc"]["motor_lag_s"],
+        gp_smc=GpSmcParams(smc=smc, k_s=n.shaft_stiffness, b_s=n.shaft_damping,
+                           horizon=c["gp_smc"]["horizon_s"], motor_lag=n.motor_lag,
                            rate_filter=c["gp_smc"]["rate_filter_s"]),
-        fuzzy=FuzzyPiParams(kp0=fz["kp0"], ki0=fz["ki0"], e_scale=3.0 / fz["e_full_scale_rad_s"],
-                            ec_scale=3.0 / fz["ec_full_scale_rad_s2"], kp_scale=fz["kp_step"],
-                            ki_scale=fz["ki_step"], u_min=0.0, u_max=n.engine_t_max,
+        fuzzy=FuzzyPiParams(kp_min=fz["kp_min"], kp_max=fz["kp_max"], ki_min=fz["ki_min"],
+                            ki_max=fz["ki_max"], e_full=fz["e_full_scale_rad_s"],
+                            de_full=fz["de_full_scale_rad_s2"], de_filter=fz["de_filter_s"],
+                            u_min=-n.engine_fric_c0, u_max=n.engine_t_max,
                             integral_limit=fz["integral_limit_rad"]),
-        sync=SyncParams(sync_time=c["case_iii"]["sync_time_s"],
-                        overshoot=c["case_iii"]["sync_overshoot_rad_s"],
-                        profile=c["case_iii"]["clutch_profile"],
-                        coordinated_force=c["case_iii"]["coordinated_force_n"]),
         idle=dict(c["idle"]),
         anti_jerk=dict(c["anti_jerk"]),
-        ref_merge=c["smc"]["reference_merge_s"],
     )
 
 

@@ -1,4 +1,11 @@
-"""Driver model: the wheel torque a driver asks for to follow the drive cycle."""
+"""Driver model: the wheel torque a driver asks for to follow the drive cycle.
+
+A PI on the vehicle speed error plus a feedforward of the road load and of the cycle's
+acceleration, through a first-order pedal lag (a driver's foot is not a step). Its bandwidth
+sits well below the driveline's first torsional mode (1.4 Hz locked, 2.3 Hz open): a speed loop
+closed through the soft shaft, measured at the wheels and acting at the motor, is stable only if
+it has little gain left at the mode (controllers.yaml gives the margins).
+"""
 
 from __future__ import annotations
 
@@ -14,6 +21,7 @@ class DriverParams:
     ki: float  # Nm per m at the wheels
     integral_limit: float  # m, bound on the integrated speed error
     accel_filter: float  # s, low-pass on the cycle's acceleration (a driver eases into changes)
+    pedal_lag: float  # s, first-order lag from the driver's intent to the torque demand
 
 
 @dataclass
@@ -24,6 +32,7 @@ class Driver:
     nominal: Nominal
     pi: PI = field(init=False)
     a_smooth: float | None = None  # m/s^2, filtered target acceleration
+    demand: float | None = None  # Nm at the wheels, after the pedal lag
     terms: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -41,5 +50,8 @@ class Driver:
         # (vehicle, wheels and motor reflected to the wheel) along the cycle's slope.
         ff = n.road_torque(v) + n.j_eq * n.ratio * self.a_smooth * n.ratio / n.r_w
         u = self.pi.step(v_target - v, dt, ff)
-        self.terms = self.pi.terms
-        return u
+        if self.demand is None:
+            self.demand = u
+        self.demand += dt / (self.params.pedal_lag + dt) * (u - self.demand)
+        self.terms = {**self.pi.terms, "intent": u}
+        return self.demand

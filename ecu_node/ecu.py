@@ -1,26 +1,33 @@
-"""The ECU: mode manager, driver, EMS and the three cases of the seed's Table 4, wired.
+"""The ECU: mode manager, driver, EMS and the paper's three cases (its Table 4), wired.
 
-``Ecu.step(measurements, t)`` takes the plant's signals by DBC name in DBC units and returns
-ECU_Command's signals by DBC name in DBC units; inside, everything is SI. The cases differ only
-while the clutch slips and during the lock blend (Table 4):
+``Ecu.step(measurements, t) -> ECU_Command signals`` takes the plant's signals by DBC name in
+DBC units; inside, everything is SI. The cases differ only while the clutch slips and during
+the lock blend, as the paper's Table 4 and Section 4 define them:
 
-=====  =======================  ==================================  ===========================
-case   motor                    engine                              clutch force
-=====  =======================  ==================================  ===========================
-I      demand - engine share    EMS share                           fixed ramp from kiss point
-II     SMC                      EMS share                           fixed ramp from kiss point
-III    GP-SMC                   fuzzy-PI on the sync trajectory     ramp, or coordinated
-=====  =======================  ==================================  ===========================
+=====  ==========================================  =======================================
+case   motor                                       engine
+=====  ==========================================  =======================================
+I      the EMS's command ("without coordinated    the EMS's command
+       control": demand minus the engine's share)
+II     SMC (Eq. 12-14)                             the EMS's command ("the engine still
+                                                   followed control commands that came
+                                                   from the vehicle energy management
+                                                   strategy")
+III    GP-SMC (Eq. 16-19)                          fuzzy-adaptive PI on the engine speed,
+                                                   target the driven plate's (Eq. 20-24)
+=====  ==========================================  =======================================
 
-After every case's motor torque the same active damper (``anti_jerk.py``) adds a torque against
-the shaft's twist rate; ``anti_jerk.gain_nm_s_per_rad: 0`` in controllers.yaml switches it off.
+The clutch force follows one fixed schedule in every case (Table 4 names no clutch control).
+Outside the slip all cases run the same code: EV on the motor, the engine started to idle by
+the starter and its idle governor, and after the lock the EMS's split. An optional active
+driveline damper (``anti_jerk``, not in the paper) is off by default.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 from ecu_node.anti_jerk import ActiveDamper
@@ -28,12 +35,12 @@ from ecu_node.calibration import calibrate, idle_governor
 from ecu_node.drive_cycle import DriveCycle
 from ecu_node.driver import Driver
 from ecu_node.ems import Ems
-from ecu_node.engagement import coordinated_force, ramp_force, sync_gap, toward_full_clamp
+from ecu_node.engagement import ramp_force, toward_full_clamp
 from ecu_node.fuzzy_pi import FuzzyPI
 from ecu_node.gp_smc import GpSlidingModeController
-from ecu_node.mode_manager import Mode, ModeInputs, ModeManager
+from ecu_node.mode_manager import CLUTCH_LOCKED, Mode, ModeInputs, ModeManager
 from ecu_node.params import KMH, RPM, nominal_from_config
-from ecu_node.smc import SlidingModeController, torque_limit
+from ecu_node.smc import MotorInputs, SlidingModeController, torque_limit
 from hevhil.errors import ConfigError
 
 CASES = ("I", "II", "III")
@@ -43,6 +50,20 @@ LIMITS = {  # ECU_Command ranges from the DBC
     "EngineTorqueReq": (0.0, 800.0), "MotorTorqueReq": (-850.0, 850.0),
     "ClutchForceReq": (0.0, 16000.0),
 }
+MOTOR_LAWS = ("ems", "smc", "gp_smc")
+ENGINE_LAWS = ("ems", "fuzzy_pi")
+
+
+@dataclass(frozen=True)
+class CaseSpec:
+    """Which law drives each machine while the clutch slips."""
+
+    motor: str  # one of MOTOR_LAWS
+    engine: str  # one of ENGINE_LAWS
+
+
+TABLE_4 = {"I": CaseSpec("ems", "ems"), "II": CaseSpec("smc", "ems"),
+           "III": CaseSpec("gp_smc", "fuzzy_pi")}
 
 
 @dataclass(slots=True)
@@ -68,13 +89,20 @@ class Cmd:
 
 
 class Ecu:
-    """``step(measurements, t) -> ECU_Command signals``; ``status()`` for ECU_Status."""
+    """``step(measurements, t) -> ECU_Command signals``; ``status()`` for ECU_Status.
+
+    ``spec`` replaces Table 4's laws for ``case`` (the ablations that measure what separates
+    case III from case II); the case label still goes on the bus.
+    """
 
     def __init__(self, vehicle: Mapping[str, Any], scenario: Mapping[str, Any],
-                 controllers: Mapping[str, Any], case: str) -> None:
+                 controllers: Mapping[str, Any], case: str, spec: CaseSpec | None = None) -> None:
         if case not in CASES:
             raise ConfigError(f"case: expected one of {', '.join(CASES)}, got {case!r}")
         self.case = case
+        self.spec = TABLE_4[case] if spec is None else spec
+        if self.spec.motor not in MOTOR_LAWS or self.spec.engine not in ENGINE_LAWS:
+            raise ValueError(f"spec: unknown law in {self.spec}")
         self.nominal = n = nominal_from_config(vehicle, scenario)
         self.cal = cal = calibrate(n, scenario, controllers)
         self.cycle = DriveCycle(scenario["drive_cycle"])
@@ -84,19 +112,16 @@ class Ecu:
         self.idle = idle_governor(cal)
         self.smc = SlidingModeController(cal.smc)
         self.gp_smc = GpSlidingModeController(cal.gp_smc)
-        # Case III adapts the engine PI's gains by the fuzzy rules; case II runs the same PI
-        # with the adaptation switched off (fixed base gains), the conventional baseline.
-        adapt = cal.fuzzy if case == "III" else replace(cal.fuzzy, kp_scale=0.0, ki_scale=0.0)
-        self.fuzzy = FuzzyPI(adapt)
+        self.fuzzy = FuzzyPI(cal.fuzzy)
         self.damper = ActiveDamper(cal.anti_jerk["gain_nm_s_per_rad"], cal.anti_jerk["filter_s"])
         self.mode = Mode.EV
         self._t_prev: float | None = None
         self._cmd = Cmd()
-        self._slip_cmd = Cmd()  # last command of the slip phase (start of the lock blend)
-        self._gap0 = 0.0  # rad/s, w_m - w_e when the slip began
-        self._slip_t0 = 0.0  # s, when the slip began
-        self._ref_offset = 0.0  # rad/s, motor speed minus the cycle's when the slip began
+        self._slip_t0 = 0.0  # s, when the slip began (t = 0 of Eq. 12)
+        self._engine_net = 0.0  # Nm, last net engine torque asked for
+        self._engine_model = 0.0  # Nm, the net engine torque believed to act (through its lag)
         self._w_e_target = 0.0
+        self._s = 0.0
         self._valid = True
 
     # -- the step -------------------------------------------------------------------------
@@ -116,9 +141,12 @@ class Ecu:
         self.mode = mode
         v_ref, a_ref = self.cycle.target(t)
         demand = self.driver.step(m.v, v_ref, a_ref, dt) / self.nominal.ratio  # at the motor
+        self._track_engine(dt)
         cmd = self._command(mode, m, t, dt, demand, v_ref, a_ref)
         n = self.nominal
-        motor = cmd.motor + self.damper.step(m.w_m, m.v / n.r_w * n.ratio, dt)  # every case
+        motor = cmd.motor
+        if self.damper.gain > 0.0:  # the optional active damper (not the paper's)
+            motor += self.damper.step(m.w_m, m.v / n.r_w * n.ratio, dt)
         limit = torque_limit(n.motor_t_max, n.motor_p_max, m.w_m)
         cmd.motor = min(max(motor, -limit), limit)
         self._cmd = cmd
@@ -126,12 +154,12 @@ class Ecu:
 
     def status(self) -> dict[str, float]:
         """ECU_Status signals (DBC units)."""
-        s = self.gp_smc.s if self.case == "III" else self.smc.s
-        slipping = self.case != "I" and self.mode in (Mode.CLUTCH_SLIP, Mode.CLUTCH_LOCK)
+        coordinated = self.spec.motor != "ems" and self.mode in (Mode.CLUTCH_SLIP,
+                                                                 Mode.CLUTCH_LOCK)
         return {
             "Case": float(CASES.index(self.case)),
             "PlantDataInvalid": float(not self._valid),
-            "SlidingVariable": min(max(s if slipping else 0.0, -327.68), 327.67),
+            "SlidingVariable": min(max(self._s if coordinated else 0.0, -327.68), 327.67),
             "EngineSpeedTarget": min(max(self._w_e_target / RPM, 0.0), 4000.0),
         }
 
@@ -156,109 +184,105 @@ class Ecu:
             self._w_e_target = 0.0
             return Cmd(motor=self.ems.ev(demand, m.w_m).motor)
         if mode in (Mode.ENGINE_START, Mode.SPEED_SYNC):
-            force = self.cal.clutch.kiss_force if mode == Mode.SPEED_SYNC else 0.0
+            # The starter drags the engine to idle and it fires; the clutch stays open until
+            # the engine runs at idle (the paper: "The starting motor will start the engine
+            # at idle speed, and then the clutch is locked").
             return Cmd(engine=self._idle_torque(m, dt), motor=self.ems.ev(demand, m.w_m).motor,
-                       force=force, starter=mode == Mode.ENGINE_START, ignition=True)
+                       starter=mode == Mode.ENGINE_START, ignition=True)
         if mode == Mode.CLUTCH_SLIP:
-            cmd = self._slip(m, t, dt, demand, v_ref, a_ref)
-            self._slip_cmd = cmd
-            return cmd
+            return self._slip(m, t, dt, demand, v_ref, a_ref)
         if mode == Mode.CLUTCH_LOCK:
             return self._lock_blend(m, t, dt, demand, v_ref, a_ref)
         return self._hybrid(m, dt, demand)
 
     def _idle_torque(self, m: Meas, dt: float) -> float:
         self._w_e_target = self.cal.mode.idle_rpm * RPM
-        net = self.idle.step(self._w_e_target - m.w_e, dt)
+        return self._engine_request(self.idle.step(self._w_e_target - m.w_e, dt), m)
+
+    def _engine_request(self, net: float, m: Meas) -> float:
+        """Net (brake) torque to the plant's indicated request: add the nominal friction."""
+        self._engine_net = net
         return net + self.nominal.engine_friction(m.w_e)
+
+    def _track_engine(self, dt: float) -> None:
+        """The engine torque believed to act: the request through the nominal lag."""
+        decay = math.exp(-dt / max(self.nominal.engine_lag, 1e-9))
+        self._engine_model = self._engine_net + (self._engine_model - self._engine_net) * decay
 
     def _slip(self, m: Meas, t: float, dt: float, demand: float, v_ref: float,
               a_ref: float) -> Cmd:
-        t_slip = self.modes.time_in_mode(t)
-        force = self._slip_force(t_slip)
-        if self.case == "I":
-            # No coordination: the engine stays on its idle governor (the EMS gives it a
-            # share only once the clutch is locked), the motor carries the driver's demand
-            # unaware of the clutch torque, and the clutch alone pulls the engine up.
-            return Cmd(engine=self._idle_torque(m, dt), motor=demand, force=force,
-                       ignition=True)
-        engine = self._engine_sync(m, t_slip, dt)
-        motor = self._motor_law(m, t, v_ref, a_ref, dt)
+        force = ramp_force(self.cal.clutch, self.modes.time_in_mode(t))
+        split = self.ems.hybrid(demand, m.w_m, dt, self._engine_model)
+        if self.spec.engine == "fuzzy_pi":
+            self._w_e_target = m.w_m  # "synchronize with the driven plate speed"
+            engine = self._engine_request(self.fuzzy.step(self._w_e_target, m.w_e, dt), m)
+        else:
+            self._w_e_target = 0.0
+            engine = self._engine_request(split.engine, m)
+        if self.spec.motor == "ems":
+            motor = split.motor
+        else:
+            motor = self._motor_law(m, t, v_ref, a_ref, dt)
         return Cmd(engine=engine, motor=motor, force=force, ignition=True)
-
-    def _slip_force(self, t_slip: float) -> float:
-        """The fixed ramp, or in case III with clutch_profile "coordinated" the force that
-        rises to coordinated_force_n at the planned meeting time."""
-        sync = self.cal.sync
-        if self.case == "III" and sync.profile == "coordinated":
-            return coordinated_force(self.cal.clutch, t_slip, sync.sync_time,
-                                     sync.coordinated_force)
-        return ramp_force(self.cal.clutch, t_slip)
 
     def _lock_blend(self, m: Meas, t: float, dt: float, demand: float, v_ref: float,
                     a_ref: float) -> Cmd:
+        """Locked: the EMS takes the engine (rate-limited from where it is) and the motor law
+        hands over to the EMS's split over ``lock_blend_s``."""
         blend = min(self.modes.time_in_mode(t) / max(self.cal.mode.lock_blend, 1e-9), 1.0)
         target = self._hybrid(m, dt, demand)
-        engine = self._slip_cmd.engine
-        # Locked, the clutch torque is no longer a disturbance but the engine's own torque
-        # passed on, and it moves with the motor torque at once: cancelling the measured
-        # value would close a fast loop through the clutch (seen: the plates broke away 8 ms
-        # after lock). The motor law takes the engine torque the ECU itself requested instead.
-        engine_net = self._cmd.engine - self.nominal.engine_friction(m.w_e)
-        motor = (target.motor if self.case == "I" else
-                 self._motor_law(m, t, v_ref, a_ref, dt, t_c=engine_net))
-        return Cmd(engine=(1.0 - blend) * engine + blend * target.engine,
-                   motor=(1.0 - blend) * motor + blend * target.motor,
-                   force=target.force, ignition=True)
+        if self.spec.motor == "ems":
+            return target
+        law = self._motor_law(m, t, v_ref, a_ref, dt)
+        target.motor = (1.0 - blend) * law + blend * target.motor
+        return target
 
     def _hybrid(self, m: Meas, dt: float, demand: float) -> Cmd:
         self._w_e_target = 0.0
-        split = self.ems.hybrid(demand, m.w_m)
+        split = self.ems.hybrid(demand, m.w_m, dt, self._engine_model)
         force = toward_full_clamp(self.cal.clutch, self._cmd.force, dt)
-        return Cmd(engine=split.engine + self.nominal.engine_friction(m.w_e), motor=split.motor,
+        return Cmd(engine=self._engine_request(split.engine, m), motor=split.motor,
                    force=force, ignition=True)
 
-    # -- the slip controllers -------------------------------------------------------------
-    def _motor_law(self, m: Meas, t: float, v_ref: float, a_ref: float, dt: float,
-                   t_c: float | None = None) -> float:
-        """Case II/III motor torque: track the cycle's motor speed through the slip.
+    # -- the motor laws -------------------------------------------------------------------
+    def _motor_law(self, m: Meas, t: float, v_ref: float, a_ref: float, dt: float) -> float:
+        """Case II/III motor torque on the surface of Eq. 12 (t from the slip's start).
 
-        The reference starts at the motor speed the slip began with and merges into the
-        drive cycle's exponentially, so taking over from the driver is bumpless.
+        While the clutch slips, T_c is the measured clutch torque. Locked, the clutch passes
+        the driving plate's input torque (Eq. 3, T_i): the engine's net torque, as the ECU's
+        model of it (the request through the engine's lag), not the measured clutch torque,
+        which then moves with the motor torque at once (cancelling it would close a fast loop
+        through the clutch).
         """
         n = self.nominal
-        offset = self._ref_offset * math.exp(-(t - self._slip_t0) / self.cal.ref_merge)
-        w_ref = v_ref / n.r_w * n.ratio + offset  # the drive cycle's speed at the motor
-        dw_ref = a_ref / n.r_w * n.ratio - offset / self.cal.ref_merge
-        t_road = n.road_torque(m.v)
-        t_c = m.t_c if t_c is None else t_c
-        if self.case == "III":
-            return self.gp_smc.step(m.w_m, w_ref, dw_ref, t_c, t_road, dt,
-                                    n.road_gradient(m.w_m))
-        return self.smc.step(m.w_m, w_ref, dw_ref, t_c, t_road, dt)
-
-    def _engine_sync(self, m: Meas, t_slip: float, dt: float) -> float:
-        """Case II/III engine torque: the (fuzzy-adapted) PI on a smooth approach to w_m."""
-        n, sync = self.nominal, self.cal.sync
-        gap, _ = sync_gap(self._gap0, sync.overshoot, t_slip, sync.sync_time)
-        self._w_e_target = m.w_m - gap
-        # Feedforward of the engine's own friction only (the request is indicated torque):
-        # the PI itself must carry the clutch torque and the acceleration (seed Eq. 20).
-        ff = n.engine_friction(m.w_e)
-        return self.fuzzy.step(self._w_e_target, m.w_e, dt, ff)
+        locked = m.clutch_state == CLUTCH_LOCKED
+        inputs = MotorInputs(x=m.w_m, x_d=v_ref / n.r_w * n.ratio,
+                             x_d_rate=a_ref / n.r_w * n.ratio, t=t - self._slip_t0,
+                             t_c=self._engine_model if locked else m.t_c, w_w=m.v / n.r_w,
+                             t_load=n.road_torque(m.v), locked=locked)
+        if self.spec.motor == "gp_smc":
+            u = self.gp_smc.step(inputs, dt)
+            self._s = self.gp_smc.s
+        else:
+            u = self.smc.step(inputs)
+            self._s = self.smc.s
+        return u
 
     # -- transitions and the DBC boundary -------------------------------------------------
     def _enter(self, mode: Mode, m: Meas, t: float) -> None:
+        n = self.nominal
         if mode == Mode.ENGINE_START:
             self.idle.reset()
         if mode == Mode.CLUTCH_SLIP:
-            n = self.nominal
-            self._gap0 = m.w_m - m.w_e
             self._slip_t0 = t
-            self._ref_offset = m.w_m - self.cycle.speed(t) / n.r_w * n.ratio
-            self.smc.reset()
-            self.gp_smc.reset(self._cmd.motor)
+            v_ref, a_ref = self.cycle.target(t)
+            x_d, x_d_rate = v_ref / n.r_w * n.ratio, a_ref / n.r_w * n.ratio
+            self.smc.reset(m.w_m, x_d)
+            self.gp_smc.reset(m.w_m, x_d, x_d_rate, self._cmd.motor)
             self.fuzzy.reset()
+            self.ems.start_hybrid(self._engine_net)  # from the idle governor's torque
+        if mode == Mode.CLUTCH_LOCK and self.spec.engine == "fuzzy_pi":
+            self.ems.start_hybrid(self._engine_net)  # from the fuzzy PI's last torque
 
     @staticmethod
     def _read(meas: Mapping[str, float]) -> Meas | None:

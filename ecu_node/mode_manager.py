@@ -1,7 +1,7 @@
 """Mode manager: the EV -> hybrid transition as a state machine (DBC DriveMode values).
 
-    EV --v >= V_e_max--> ENGINE_START --engine near idle--> SPEED_SYNC --kiss time-->
-    CLUTCH_SLIP --ClutchState LOCKED--> CLUTCH_LOCK --blend time--> HYBRID
+    EV --v >= V_e_max--> ENGINE_START --engine near idle--> SPEED_SYNC --settle time-->
+    CLUTCH_SLIP --ClutchState LOCKED for lock_confirm--> CLUTCH_LOCK --blend time--> HYBRID
 
 Back to EV (clutch open, engine off) from any driving mode once the vehicle speed falls below
 V_e_max - hysteresis. Each transition phase has a timeout: ENGINE_START and CLUTCH_SLIP abort
@@ -37,8 +37,9 @@ class ModeParams:
     idle_rpm: float  # r/min, engine idle speed
     started_fraction: float  # -, engine counts as running at this share of idle
     start_timeout: float  # s, longest cranking before the start is aborted
-    sync_time: float  # s, clutch fill to the kiss point with the engine at idle
+    sync_time: float  # s, the engine settles at idle before the clutch closes
     slip_timeout: float  # s, longest slip before the engagement is aborted
+    lock_confirm: float  # s, how long the clutch must stay locked to count as locked
     lock_blend: float  # s, torque hand-over from the slip controllers to the EMS
     retry_delay: float  # s, wait after an aborted transition before trying again
 
@@ -60,6 +61,7 @@ class ModeManager:
         self.entered = 0.0
         self.aborts = 0
         self._retry_at = -float("inf")
+        self._locked_since: float | None = None  # s, start of the present LOCKED run
 
     def time_in_mode(self, t: float) -> float:
         return t - self.entered
@@ -68,6 +70,7 @@ class ModeManager:
         new = self._next(meas, t)
         if new != self.mode:
             self.mode, self.entered = new, t
+            self._locked_since = None
         return self.mode
 
     def _next(self, m: ModeInputs, t: float) -> Mode:
@@ -89,7 +92,13 @@ class ModeManager:
         if mode == Mode.SPEED_SYNC:
             return Mode.CLUTCH_SLIP if dwell >= p.sync_time else mode
         if mode == Mode.CLUTCH_SLIP:
-            if m.clutch_state == CLUTCH_LOCKED:
+            # Plates that touch and break away at once have not locked: the lock counts once
+            # it has held for lock_confirm.
+            if m.clutch_state != CLUTCH_LOCKED:
+                self._locked_since = None
+            elif self._locked_since is None:
+                self._locked_since = t
+            if self._locked_since is not None and t - self._locked_since >= p.lock_confirm:
                 return Mode.CLUTCH_LOCK
             return self._abort(t) if dwell > p.slip_timeout else mode
         if mode == Mode.CLUTCH_LOCK:

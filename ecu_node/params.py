@@ -36,11 +36,18 @@ class Nominal:
     engine_p_max: float  # W
     engine_fric_c0: float  # Nm
     engine_fric_c1: float  # Nm s/rad
+    engine_lag: float  # s, engine torque time constant
     motor_t_max: float  # Nm
     motor_p_max: float  # W
     motor_lag: float  # s, motor torque time constant
     clutch_max_force: float  # N
     clutch_torque_per_newton: float  # Nm/N, mu0 R_eff N_c
+    shaft_stiffness: float  # k_s, Nm/rad at the wheels
+    shaft_damping: float  # b_s, Nm s/rad at the wheels
+    # Eq. 1's b_m (motor friction) and b_w (tyre damping): the plant models neither (the
+    # tyres' losses are in the road load), so the ECU's model carries them as zero.
+    b_m: float = 0.0  # Nm s/rad
+    b_w: float = 0.0  # Nm s/rad
 
     @property
     def ratio(self) -> float:
@@ -48,12 +55,18 @@ class Nominal:
         return self.i_g * self.i_0
 
     @property
+    def j_wheel_side(self) -> float:
+        """Wheels plus the vehicle's mass at the wheels, J_w + m r_w^2 [kg m^2]."""
+        return self.j_w + self.mass * self.r_w**2
+
+    @property
     def j_eq(self) -> float:
         """Rigid driveline inertia reflected to the motor shaft (clutch open)."""
         return self.j_m + (self.j_w + self.mass * self.r_w**2) / self.ratio**2
 
     def road_torque(self, v: float) -> float:
-        """Road-load torque at the wheels [Nm] at vehicle speed v [m/s] (seed Eq. 2)."""
+        """Road-load torque at the wheels [Nm] at vehicle speed v [m/s] (the paper's Eq. 2,
+        without its delta m dv/dt term, which is the vehicle's inertia)."""
         v_kmh = v / KMH
         rolling = (self.mass * self.gravity * self.f_r * math.cos(self.slope)
                    * math.tanh(v / self.rolling_smoothing))
@@ -86,7 +99,9 @@ def nominal_from_config(vehicle: Mapping[str, Any], scenario: Mapping[str, Any])
         slope=math.atan(scenario["slope_percent"] / 100.0),
         engine_t_max=eng["max_torque"], engine_p_max=eng["max_power"],
         engine_fric_c0=eng["friction_c0"], engine_fric_c1=eng["friction_c1"],
+        engine_lag=eng["time_constant"],
         motor_t_max=mot["max_torque"], motor_p_max=mot["max_power"],
         motor_lag=mot["time_constant"], clutch_max_force=clu["max_force"],
         clutch_torque_per_newton=clu["mu0"] * r_eff * clu["friction_surfaces"],
+        shaft_stiffness=vehicle["shaft"]["stiffness"], shaft_damping=vehicle["shaft"]["damping"],
     )

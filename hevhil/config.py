@@ -192,6 +192,7 @@ def load_config(folder: Path | str | None = None) -> Config:
     schemas = {"vehicle": vehicle.SCHEMA, "scenario": scenario.SCHEMA,
                "controllers": controllers.SCHEMA}
     loaded = {name: load_yaml(base / f"{name}.yaml", schemas[name]) for name in CONFIG_FILES}
+    controllers.check(loaded["controllers"], str(base / "controllers.yaml"))
     check_across_files(loaded["vehicle"], loaded["scenario"], str(base / "scenario.yaml"))
     return Config(folder=base, **loaded)
 

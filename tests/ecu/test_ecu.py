@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from ecu_node.ecu import CASES, LIMITS, Ecu
+from ecu_node.ecu import CASES, LIMITS, TABLE_4, CaseSpec, Ecu
 from ecu_node.mode_manager import Mode
 from hevhil.config import load_config
 from hevhil.errors import ConfigError
@@ -160,17 +160,68 @@ def test_resync_to_hybrid_keeps_the_clutch_clamped() -> None:
         ecu.resync(Mode.CLUTCH_SLIP, 21.0)
 
 
-@pytest.mark.parametrize(("profile", "expected_n"), [("ramp", 300.0 + 2500.0 * 0.2),
-                                                     ("coordinated", 300.0 + 500.0 * 0.2 / 0.5)])
-def test_case_iii_clutch_profile_sets_the_slip_force(profile: str, expected_n: float) -> None:
-    """0.2 s into the slip: the fixed ramp (kiss 300 N + 2500 N/s), or the coordinated line from
-    the kiss point to coordinated_force_n (800 N) at the planned meeting time (0.5 s)."""
-    controllers = {**CONFIG.controllers,
-                   "case_iii": {**CONFIG.controllers["case_iii"], "clutch_profile": profile}}
-    ecu = Ecu(CONFIG.vehicle, CONFIG.scenario, controllers, "III")
+SLIPPING = {"EngineSpeed": 900.0, "MotorSpeed": 1200.0, "VehicleSpeed": 19.6,
+            "ClutchState": 1, "ClutchTorque": -40.0}
+
+
+def slip_step(case: str, spec: CaseSpec | None = None) -> tuple[Ecu, dict[str, float]]:
+    """An ECU of ``case`` 0.2 s into a slip that began at 13.0 s (the same inputs each time)."""
+    ecu = Ecu(CONFIG.vehicle, CONFIG.scenario, CONFIG.controllers, case, spec)
+    ecu.step(SLIPPING, 12.998)  # EV: the driver model and the EMS have a history
     ecu.modes.force(Mode.CLUTCH_SLIP, 13.0)
-    slipping = {"EngineSpeed": 900.0, "MotorSpeed": 1200.0, "VehicleSpeed": 19.0,
-                "ClutchState": 1, "ClutchTorque": -40.0}
-    out = ecu.step(slipping, 13.2)
+    for k in range(101):
+        out = ecu.step(SLIPPING, 13.0 + 0.002 * k)
+    return ecu, out
+
+
+def test_table_4_names_each_cases_laws() -> None:
+    assert TABLE_4 == {"I": CaseSpec("ems", "ems"), "II": CaseSpec("smc", "ems"),
+                       "III": CaseSpec("gp_smc", "fuzzy_pi")}
+
+
+def test_case_i_motor_and_engine_come_from_the_ems() -> None:
+    ecu, out = slip_step("I")
+    n = ecu.nominal
     assert out["DriveMode"] == Mode.CLUTCH_SLIP
-    assert out["ClutchForceReq"] == pytest.approx(expected_n)
+    assert out["EngineTorqueReq"] == pytest.approx(ecu.ems.engine + n.engine_friction(900 * RPM))
+    demand = ecu.driver.demand / n.ratio
+    assert out["MotorTorqueReq"] == pytest.approx(demand - ecu._engine_model)
+
+
+def test_case_ii_engine_is_case_is_and_only_the_motor_law_differs() -> None:
+    _, out_i = slip_step("I")
+    ecu, out_ii = slip_step("II")
+    assert out_ii["EngineTorqueReq"] == out_i["EngineTorqueReq"]  # "still followed ... the EMS"
+    assert out_ii["MotorTorqueReq"] != pytest.approx(out_i["MotorTorqueReq"], abs=1.0)
+    eq_13 = [v for k, v in ecu.smc.terms.items() if k not in ("s", "saturated")]
+    assert len(eq_13) == 7 and out_ii["MotorTorqueReq"] == pytest.approx(sum(eq_13))
+
+
+def test_case_iii_engine_follows_the_driven_plate_speed_by_the_fuzzy_pi() -> None:
+    ecu, out = slip_step("III")
+    assert ecu.status()["EngineSpeedTarget"] == pytest.approx(1200.0)
+    assert ecu.fuzzy.terms["e"] == pytest.approx((1200.0 - 900.0) * RPM)
+    assert out["EngineTorqueReq"] > slip_step("II")[1]["EngineTorqueReq"]
+    assert ecu.gp_smc.terms["x_pred"] != 0.0  # the motor on GP-SMC
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_every_case_closes_the_clutch_on_the_same_ramp(case: str) -> None:
+    _, out = slip_step(case)
+    clutch = CONFIG.controllers["clutch"]
+    assert out["ClutchForceReq"] == pytest.approx(clutch["kiss_force_n"]
+                                                  + clutch["ramp_rate_n_per_s"] * 0.2)
+
+
+def test_the_active_damper_is_off_by_default() -> None:
+    assert CONFIG.controllers["anti_jerk"]["gain_nm_s_per_rad"] == 0.0
+    ecu, out = slip_step("II")
+    assert ecu.damper.correction == 0.0 and ecu.damper.twist_rate == 0.0  # never stepped
+    on = {**CONFIG.controllers, "anti_jerk": {"gain_nm_s_per_rad": 15.0, "filter_s": 0.005}}
+    damped = Ecu(CONFIG.vehicle, CONFIG.scenario, on, "II")
+    damped.step(SLIPPING, 12.998)
+    damped.modes.force(Mode.CLUTCH_SLIP, 13.0)
+    for k in range(101):
+        damped_out = damped.step(SLIPPING, 13.0 + 0.002 * k)
+    assert damped_out["MotorTorqueReq"] == pytest.approx(out["MotorTorqueReq"]
+                                                         + damped.damper.correction)

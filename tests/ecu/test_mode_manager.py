@@ -5,8 +5,8 @@ from __future__ import annotations
 from ecu_node.mode_manager import Mode, ModeInputs, ModeManager, ModeParams
 
 P = ModeParams(v_on=20.0, hysteresis=3.0, idle_rpm=750.0, started_fraction=0.9,
-               start_timeout=3.0, sync_time=0.2, slip_timeout=5.0, lock_blend=0.3,
-               retry_delay=5.0)
+               start_timeout=3.0, sync_time=0.2, slip_timeout=5.0, lock_confirm=0.05,
+               lock_blend=0.3, retry_delay=5.0)
 DT = 0.002
 
 
@@ -38,7 +38,25 @@ def test_full_transition_and_back_to_ev_with_hysteresis() -> None:
     assert order(modes) == [Mode.EV, Mode.ENGINE_START, Mode.SPEED_SYNC, Mode.CLUTCH_SLIP,
                             Mode.CLUTCH_LOCK, Mode.HYBRID, Mode.EV]
     assert abs(modes.count(Mode.CLUTCH_LOCK) * DT - 0.3) <= DT + 1e-9  # the blend, to one step
-    assert abs(modes.count(Mode.SPEED_SYNC) * DT - 0.2) <= DT + 1e-9  # the kiss-point fill
+    assert abs(modes.count(Mode.SPEED_SYNC) * DT - 0.2) <= DT + 1e-9  # the idle settling
+
+
+def test_a_lock_counts_once_it_has_held_for_the_confirmation_time() -> None:
+    """Plates that touch and break away (LOCKED for 20 ms, then SLIPPING) have not locked; the
+    lock after that does, 50 ms after it began."""
+    mm = ModeManager(P)
+    modes, _ = run(mm, [
+        (0.3, 21.0, 720.0, 0),   # start, settle, slip from 0.2 s
+        (0.2, 21.0, 900.0, 1),   # slipping
+        (0.02, 21.5, 1190.0, 2),  # touch ...
+        (0.1, 21.5, 1191.0, 1),  # ... and break away
+        (0.3, 21.5, 1192.0, 2),  # locked for good
+    ])
+    assert order(modes) == [Mode.ENGINE_START, Mode.SPEED_SYNC, Mode.CLUTCH_SLIP,
+                            Mode.CLUTCH_LOCK]
+    touch_end = round((0.3 + 0.2 + 0.02 + 0.1) / DT)
+    assert modes[touch_end - 1] == Mode.CLUTCH_SLIP  # the touch did not end the slip
+    assert modes.index(Mode.CLUTCH_LOCK) - touch_end == round(0.05 / DT)
 
 
 def test_engine_start_timeout_aborts_and_retries_later() -> None:
