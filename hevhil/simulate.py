@@ -42,11 +42,13 @@ def target_speed_kmh(drive_cycle: list[tuple[float, float]], t: float) -> float:
 
 
 def simulate(config: Config, case: str, *, quantise: bool = True, link: Link | None = None,
-             duration_s: float | None = None, plant_vehicle: dict | None = None) -> SimResult:
+             duration_s: float | None = None, plant_vehicle: dict | None = None,
+             spec: object | None = None) -> SimResult:
     """Run one case of the scenario in process and return its metrics and trace.
 
     `plant_vehicle` gives the plant other parameters than the ECU's nominal
     `config.vehicle` (robustness sweeps: the ECU keeps its model, the plant varies).
+    `spec` (an `ecu_node.ecu.CaseSpec`) replaces the case's laws (the ablations).
     """
     from ecu_node.ecu import Ecu
     from plant_node.plant import Plant
@@ -54,7 +56,7 @@ def simulate(config: Config, case: str, *, quantise: bool = True, link: Link | N
     scenario = config.scenario
     plant = Plant(config.vehicle if plant_vehicle is None else plant_vehicle,
                   initial_speed_kmh=scenario["drive_cycle"][0][1])
-    ecu = Ecu(config.vehicle, scenario, config.controllers, case)
+    ecu = Ecu(config.vehicle, scenario, config.controllers, case, spec)  # type: ignore[arg-type]
     if link is None:
         link = Link.from_default_dbc() if quantise else DirectLink()
     duration = scenario["duration_s"] if duration_s is None else duration_s
