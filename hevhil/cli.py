@@ -40,8 +40,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def comparison_table(results: Sequence[dict]) -> Table:
-    """Our metrics beside the seed's Table 5, one row per case."""
-    table = Table(title="hevhil vs. the seed's Table 5 (ours / paper)")
+    """Our metrics beside the paper's Table 5, one row per case."""
+    table = Table(title="hevhil vs. the paper's Table 5 (ours / paper)")
     table.add_column("case")
     for _, title in METRIC_COLUMNS:
         table.add_column(title, justify="right")
@@ -99,7 +99,7 @@ TOOLS = (
     ("monitor", "live console: signals, periods, staleness, E2E errors, bus load"),
     ("dump", "one line per frame in candump's format (any bus)"),
     ("sweep", "robustness sweep of in-process runs on a Dask cluster"),
-    ("report", "Table 5 beside the seed's, as Markdown/JSON, with the figures"),
+    ("report", "Table 5 beside the paper's, as Markdown/JSON, with the figures"),
     ("inject", "a third node putting a timed fault plan on the bus"),
 )
 

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from hevhil.paper import METRIC_COLUMNS, TABLE5
+from hevhil.paper import METRIC_COLUMNS, OBSERVABLE_COLUMNS, PAPER_RATIOS, TABLE5
 
 pytestmark = pytest.mark.slow
-DURATION_S = 17.5  # covers every case's slip (about 14.1-14.8 s) and the 2 s after lock-up
+DURATION_S = 18.0  # covers every case's slip (about 13.6-14.7 s) and the 3 s after lock-up
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -34,16 +34,37 @@ def report(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+def section(text: str, title: str) -> list[str]:
+    """The table lines of one '## title' section of the Markdown."""
+    lines = text.split(f"## {title}\n", 1)[1].split("\n## ", 1)[0].splitlines()
+    return [line for line in lines if line.startswith("|")]
+
+
 def test_markdown_table_has_the_three_cases_and_the_papers_columns(report: Path) -> None:
-    lines = (report / "table5.md").read_text().splitlines()
-    header = next(line for line in lines if line.startswith("| case"))
+    table = section((report / "table5.md").read_text(), "Table 5")
     for _, title in METRIC_COLUMNS:
-        assert f"{title} hevhil" in header and f"{title} paper" in header
-    rows = {line.split("|")[1].strip(): line for line in lines if line.startswith("| I")}
+        assert f"{title} hevhil" in table[0] and f"{title} paper" in table[0]
+    rows = {line.split("|")[1].strip(): line for line in table[2:]}
     assert sorted(rows) == ["I", "II", "III"]
     for case, row in rows.items():
         for key, _ in METRIC_COLUMNS:
             assert f" {TABLE5[case][key]:g} " in row
+
+
+def test_markdown_has_the_ratios_observables_and_ablations(report: Path) -> None:
+    text = (report / "table5.md").read_text()
+    ratio_rows = {line.split("|")[1].strip(): line
+                  for line in section(text, "Ratios between the cases")[2:]}
+    assert sorted(ratio_rows) == ["II/I", "III/II"]
+    for name, row in ratio_rows.items():
+        for key, _ in METRIC_COLUMNS:
+            assert f"/ {PAPER_RATIOS[name][key]:.2f}" in row
+    observed = section(text, "The paper's other observables (its Section 4)")
+    assert all(title in observed[0] for _, title in OBSERVABLE_COLUMNS)
+    assert "/ 89 |" in observed[2] and "/ -98.7 |" in observed[2]  # case I, the paper's text
+    runs = [line.split("|")[1].strip() for line in
+            section(text, "What separates case III from case II")[2:]]
+    assert runs == ["II", "II + fuzzy-PI engine", "II + GP-SMC motor", "III"]
 
 
 def test_json_holds_ours_beside_the_papers(report: Path) -> None:
@@ -54,6 +75,9 @@ def test_json_holds_ours_beside_the_papers(report: Path) -> None:
         for key, _ in METRIC_COLUMNS:
             assert isinstance(entry["hevhil"][key], float) and entry["hevhil"][key] >= 0
         assert 13.0 < entry["hevhil"]["slip_start_s"] < entry["hevhil"]["slip_end_s"] < DURATION_S
+    assert table["ratios"]["paper"] == PAPER_RATIOS
+    assert sorted(table["ratios"]["hevhil"]) == ["II/I", "III/II"]
+    assert sorted(table["ablations"]) == ["II + GP-SMC motor", "II + fuzzy-PI engine"]
 
 
 @pytest.mark.parametrize("name", ["case_I.png", "case_II.png", "case_III.png",
