@@ -99,6 +99,20 @@ def test_stable_without_active_damping(results: dict, case: str) -> None:
     assert late < 0.25 * kick and late < 0.1, (kick, late)
 
 
+def test_gp_smc_holds_a_laden_bus_the_rigid_smc_does_not() -> None:
+    """The plant 20 % heavier than the ECU's model (18 t, a laden bus): case II's rigid law
+    feeds the nominal vehicle inertia forward and misses; case III's compliant-shaft law takes
+    the shaft's observed twist instead. Measured: velocity error 0.62 % against 0.11 %, jerk
+    0.25 against 0.054 m/s^3; with the fuzzy-PI engine on SMC alone, 0.38 % and 0.27."""
+    config = load_config()
+    laden = {**config.vehicle, "vehicle": {**config.vehicle["vehicle"],
+                                           "mass": 1.2 * config.vehicle["vehicle"]["mass"]}}
+    ii, iii = (simulate(config, case, plant_vehicle=laden, duration_s=17.0).metrics
+               for case in ("II", "III"))
+    for metric in ("max_jerk", "max_velocity_error_pct"):
+        assert iii[metric] <= 0.5 * ii[metric], metric
+
+
 def test_cases_share_plant_and_trajectory_until_the_slip(results: dict) -> None:
     """The cases differ only in the controller, and only from the slip on."""
     start = results["I"].metrics["slip_start_s"]
