@@ -6,7 +6,12 @@ Real-Time Systems 35 (2007), Eq. (1): C = g + 8s + 13 + floor((g + 8s - 1) / 4) 
 g = 34 (11-bit ID) or 54 (29-bit ID) stuffable header bits and s data bytes. It counts SOF to
 EOF plus the 3-bit interframe space, so it is the bus time a frame really occupies.
 
-Run `python -m hevhil.busload [DBC] [--bitrate N]` to print the table.
+Run `python -m hevhil.busload [DBC] [--bitrate N] [--uds-rate R]` to print the table.
+
+Diagnostic traffic (UDS over ISO-TP, `hevhil.uds.catalog`) is not in the DBC and has no cycle:
+it is budgeted apart, as a tester making R single-frame requests per second, each a request on
+0x7E0 and an answer on 0x7E8, both padded to 8 bytes. The table shows it beside the cyclic
+total and says how many such requests per second fit inside the budget.
 """
 
 from __future__ import annotations
@@ -21,6 +26,10 @@ import cantools
 
 from hevhil.errors import DbcError
 from hevhil.paths import default_dbc_path
+from hevhil.uds.catalog import PHYSICAL_REQUEST_ID, RESPONSE_ID
+
+BUDGET = 0.40  # the share of the bus the project allows itself, worst case
+UDS_RATE = 50.0  # requests/s: a tester polling live values at 50 Hz
 
 _STUFFABLE_HEADER_BITS = {False: 34, True: 54}  # SOF..CRC without data, by is_extended
 _UNSTUFFED_TAIL_BITS = 13  # CRC delimiter, ACK slot + delimiter, EOF (7), interframe space (3)
@@ -63,6 +72,33 @@ class BusLoad:
         return self.bits_per_s / self.bitrate
 
 
+@dataclass(frozen=True)
+class EventLoad:
+    """Frames sent on events, budgeted at a rate (diagnostic requests and answers)."""
+
+    name: str
+    frame_id: int
+    bits: int
+    frames_per_s: float
+
+    @property
+    def bits_per_s(self) -> float:
+        return self.bits * self.frames_per_s
+
+
+def diagnostic_load(requests_per_s: float = UDS_RATE) -> tuple[EventLoad, ...]:
+    """A tester's single-frame requests and the ECU's single-frame answers (8 bytes each)."""
+    bits = frame_bits_worst_case(8)
+    return (EventLoad("UDS request", PHYSICAL_REQUEST_ID, bits, requests_per_s),
+            EventLoad("UDS answer", RESPONSE_ID, bits, requests_per_s))
+
+
+def diagnostic_headroom(result: BusLoad, budget: float = BUDGET) -> int:
+    """Single-frame UDS requests per second that fit beside the cyclic load in the budget."""
+    per_request = sum(event.bits for event in diagnostic_load(1.0))
+    return max(0, int((budget - result.load) * result.bitrate // per_request))
+
+
 def frame_bits_worst_case(dlc: int, extended: bool = False) -> int:
     """Bits a classical CAN data frame of `dlc` bytes takes on the wire, worst-case stuffed."""
     if not 0 <= dlc <= 8:
@@ -102,8 +138,9 @@ def bus_load(db: cantools.database.Database, bitrate: int | None = None) -> BusL
     return BusLoad(bitrate, tuple(frames), tuple(unscheduled))
 
 
-def render(result: BusLoad) -> str:
-    """A plain-text table of `result`, one line per message and a total."""
+def render(result: BusLoad, uds_rate: float = UDS_RATE) -> str:
+    """A plain-text table of `result`, one line per message and a total; then the diagnostic
+    traffic at `uds_rate` requests/s, the total with it, and what fits in the budget."""
     lines = [f"{'message':<20} {'id':>5} {'dlc':>3} {'bits':>4} {'cycle':>8} {'load':>7}"]
     for frame in result.frames:
         share = frame.bits_per_s / result.bitrate
@@ -112,6 +149,13 @@ def render(result: BusLoad) -> str:
     lines.append(f"{'total':<20} at {result.bitrate} bit/s, worst-case stuffing: {result.load:.2%}")
     if result.unscheduled:
         lines.append(f"not counted (no GenMsgCycleTime): {', '.join(result.unscheduled)}")
+    events = diagnostic_load(uds_rate)
+    for event in events:
+        lines.append(f"{event.name:<20} 0x{event.frame_id:03X} {8:>3} {event.bits:>4} "
+                     f"{event.frames_per_s:>5g}/s {event.bits_per_s / result.bitrate:>7.2%}")
+    with_uds = result.load + sum(event.bits_per_s for event in events) / result.bitrate
+    lines.append(f"{'total with UDS':<20} at {uds_rate:g} requests/s: {with_uds:.2%}; "
+                 f"inside the {BUDGET:.0%} budget: {diagnostic_headroom(result)} requests/s")
     return "\n".join(lines)
 
 
@@ -121,10 +165,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("dbc", nargs="?", type=Path, default=default_dbc_path(),
                         help="DBC file (default: the shipped one, %(default)s)")
     parser.add_argument("--bitrate", type=int, help="bit/s (default: the DBC's Baudrate)")
+    parser.add_argument("--uds-rate", type=float, default=UDS_RATE, metavar="R",
+                        help="diagnostic requests/s to budget (default: %(default)g)")
     args = parser.parse_args(argv)
     try:
         db = cantools.database.load_file(args.dbc)
-        print(render(bus_load(db, args.bitrate)))
+        print(render(bus_load(db, args.bitrate), args.uds_rate))
     except (OSError, BusLoadError, cantools.database.UnsupportedDatabaseFormatError) as error:
         print(f"hevhil.busload: {args.dbc}: {error}", file=sys.stderr)
         return 2

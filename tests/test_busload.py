@@ -8,7 +8,15 @@ from pathlib import Path
 import cantools
 import pytest
 
-from hevhil.busload import BusLoadError, bus_load, frame_bits_worst_case, main
+from hevhil.busload import (
+    BusLoadError,
+    bus_load,
+    diagnostic_headroom,
+    diagnostic_load,
+    frame_bits_worst_case,
+    main,
+    render,
+)
 
 DBC_PATH = Path(__file__).resolve().parents[1] / "dbc" / "hev_powertrain.dbc"
 TAIL_BITS = 13  # CRC delimiter, ACK slot and delimiter, EOF, interframe space: never stuffed
@@ -131,3 +139,14 @@ def test_cli_prints_the_table_and_fails_cleanly_on_a_missing_file(
     assert main([str(missing)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "none.dbc" in err
+
+
+def test_diagnostic_traffic_is_budgeted_beside_the_cyclic_load() -> None:
+    result = bus_load(cantools.database.load_file(DBC_PATH))
+    request, answer = diagnostic_load(50)
+    assert (request.frame_id, answer.frame_id) == (0x7E0, 0x7E8)
+    # one 8-byte frame each way per request: 2 x 135 bits x 50/s = 2.7 % of 500 kbit/s
+    assert (request.bits_per_s + answer.bits_per_s) / result.bitrate == pytest.approx(0.027)
+    fits = diagnostic_headroom(result)
+    assert result.load + fits * 270 / 500_000 <= 0.40 < result.load + (fits + 1) * 270 / 500_000
+    assert "total with UDS" in render(result, 50)
