@@ -106,8 +106,8 @@ def add_diag_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _codecs(udsoncan: Any, catalog: Catalog) -> dict[int, Any]:
-    class Codec(udsoncan.DidCodec):  # the catalog's coding, in udsoncan's terms
-        def __init__(self, did: Any) -> None:
+    class Codec(udsoncan.DidCodec):  # type: ignore[misc]  # the catalog's coding, for udsoncan
+        def __init__(self, did: Did) -> None:
             self.did = did
 
         def encode(self, value: Any) -> bytes:

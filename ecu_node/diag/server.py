@@ -91,10 +91,10 @@ class UdsServer:
         self.memory, self.calibration, self.security = memory, calibration, security
         self.s3_s = s3_s
         self.session = Session.DEFAULT
-        self.counts: Counter = Counter()  # answers by kind: positive, suppressed, NRC names
+        self.counts: Counter[str] = Counter()  # answers by kind: positive, suppressed, NRC names
         self._last_request = 0.0
         self._reset: int | None = None
-        self._services: dict[int, tuple[Callable[[bytes, float], bytes], frozenset]] = {
+        self._services: dict[int, tuple[Callable[[bytes, float], bytes], frozenset[Session]]] = {
             0x10: (self._session_control, BOTH), 0x3E: (self._tester_present, BOTH),
             0x22: (self._read_data, BOTH), 0x2E: (self._write_data, EXTENDED_ONLY),
             0x27: (self._security_access, EXTENDED_ONLY), 0x19: (self._read_dtc, BOTH),

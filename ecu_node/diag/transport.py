@@ -72,8 +72,8 @@ class DiagEndpoint:
                  clock: Callable[[], float] = time.monotonic) -> None:
         self._isotp = import_isotp()
         self.bus, self.server, self.on_reset, self.clock = bus, server, on_reset, clock
-        self.requests: Counter = Counter()  # by addressing: physical, functional
-        self.errors: Counter = Counter()  # ISO-TP errors and failed sends, by kind
+        self.requests: Counter[str] = Counter()  # by addressing: physical, functional
+        self.errors: Counter[str] = Counter()  # ISO-TP errors and failed sends, by kind
         self._lock = threading.Lock()
         self._stopping = threading.Event()
         self._ready = threading.Event()
