@@ -5,11 +5,11 @@ a running total or a present state, so nothing between two calls is missed) with
 it already keeps: per received message whether it is timed out and its running CRC and counter
 error totals, whether it is in its safe state, the DBC identity verdict and its overrun total.
 
-- timeout: failed while the message is timed out, passed otherwise;
+- timeout: failed while the message is timed out, or if it timed out since the last call;
 - CRC, counter: failed in a call where the total grew since the last call, passed otherwise;
 - DBC mismatch: tested only once a peer heartbeat was judged (None before);
-- safe state: failed while the ECU is in its safe state after it had valid data (waiting for
-  the plant at start-up is not a fault);
+- safe state: failed while the ECU is in its safe state after it had valid data, or if it
+  entered it since the last call (waiting for the plant at start-up is not a fault);
 - overruns: failed as soon as a window of `window_steps` steps holds more than `threshold`
   overruns, passed at the end of a window that did not.
 """
@@ -31,6 +31,7 @@ class MessageHealth:
     """One received message's state as the receiver keeps it."""
 
     timed_out: bool
+    timeouts: int  # running total
     crc_errors: int  # running total
     counter_errors: int  # running total: repeated and out-of-sequence counters
 
@@ -43,23 +44,30 @@ class FaultMonitors:
         self.memory = memory
         self.codes = {dtc.name: dtc.code for dtc in table}
         self.threshold, self.window_steps = threshold, window_steps
-        self._totals: dict[str, tuple[int, int]] = {}
+        self._totals: dict[str, tuple[int, int, int]] = {}
+        self._safe_entries: int | None = None
         self._window: int | None = None
         self._window_start = 0  # overrun total when the window began
 
     def update(self, context: FaultContext, messages: Mapping[str, MessageHealth],
-               safe_state: bool, dbc_mismatch: bool | None, overruns: int, step: int,
-               invalid_message: int | None = None) -> None:
+               safe_state: bool, safe_entries: int, dbc_mismatch: bool | None, overruns: int,
+               step: int, invalid_message: int | None = None) -> None:
+        """One call's figures; `invalid_message` is the CAN ID that put the ECU in its safe
+        state, for the snapshot."""
         report = self.memory.report
         for name, health in messages.items():
-            crc, counter = self._totals.get(name, (health.crc_errors, health.counter_errors))
-            report(self.codes[f"{name}.timeout"], health.timed_out, context)
-            report(self.codes[f"{name}.crc"], health.crc_errors > crc, context)
-            report(self.codes[f"{name}.counter"], health.counter_errors > counter, context)
-            self._totals[name] = (health.crc_errors, health.counter_errors)
+            now = (health.timeouts, health.crc_errors, health.counter_errors)
+            timeouts, crc, counter = self._totals.get(name, now)
+            report(self.codes[f"{name}.timeout"], health.timed_out or now[0] > timeouts,
+                   context)
+            report(self.codes[f"{name}.crc"], now[1] > crc, context)
+            report(self.codes[f"{name}.counter"], now[2] > counter, context)
+            self._totals[name] = now
         if dbc_mismatch is not None:
             report(self.codes["dbc_mismatch"], dbc_mismatch, context)
-        report(self.codes["safe_state"], safe_state, context, invalid_message)
+        entered = self._safe_entries is not None and safe_entries > self._safe_entries
+        self._safe_entries = safe_entries
+        report(self.codes["safe_state"], safe_state or entered, context, invalid_message)
         self._overruns(context, overruns, step)
 
     def _overruns(self, context: FaultContext, overruns: int, step: int) -> None:

@@ -11,7 +11,7 @@ from hevhil.dbc import load_dbc
 from hevhil.uds import dtcs
 
 CONTEXT = FaultContext(time_s=1.0, mode=0, vehicle_speed_kmh=0.0)
-HEALTHY = MessageHealth(timed_out=False, crc_errors=0, counter_errors=0)
+HEALTHY = MessageHealth(timed_out=False, timeouts=0, crc_errors=0, counter_errors=0)
 
 
 @pytest.fixture
@@ -27,9 +27,10 @@ def _failed(memory: FaultMemory) -> set[str]:
 
 
 def _step(monitors: FaultMonitors, step: int, speeds: MessageHealth = HEALTHY,
-          safe: bool = False, mismatch: bool | None = None, overruns: int = 0) -> None:
+          safe: bool = False, safe_entries: int = 0, mismatch: bool | None = None,
+          overruns: int = 0) -> None:
     monitors.update(CONTEXT, {"PLANT_Speeds": speeds, "PLANT_Torques": HEALTHY}, safe,
-                    mismatch, overruns, step)
+                    safe_entries, mismatch, overruns, step)
 
 
 def test_a_healthy_step_sets_nothing_and_completes_the_tests(setup) -> None:
@@ -43,19 +44,23 @@ def test_a_healthy_step_sets_nothing_and_completes_the_tests(setup) -> None:
 def test_errors_between_two_calls_fail_that_call_only(setup) -> None:
     memory, monitors, _ = setup
     _step(monitors, 0)
-    _step(monitors, 1, MessageHealth(False, crc_errors=3, counter_errors=1))
-    assert _failed(memory) == {"PLANT_Speeds.crc", "PLANT_Speeds.counter"}
-    _step(monitors, 2, MessageHealth(False, crc_errors=3, counter_errors=1))
+    _step(monitors, 1, MessageHealth(False, 1, crc_errors=3, counter_errors=1))
+    # a timeout that began and ended between the two calls is not missed either
+    assert _failed(memory) == {"PLANT_Speeds.timeout", "PLANT_Speeds.crc",
+                               "PLANT_Speeds.counter"}
+    _step(monitors, 2, MessageHealth(False, 1, crc_errors=3, counter_errors=1))
     assert _failed(memory) == set()  # passed again; the history stays in the status
     assert memory.matching(dtcs.CONFIRMED) != []
 
 
 def test_timeout_safe_state_and_mismatch_follow_their_present_state(setup) -> None:
     memory, monitors, _ = setup
-    _step(monitors, 0, MessageHealth(True, 0, 0), safe=True, mismatch=True)
+    _step(monitors, 0, MessageHealth(True, 1, 0, 0), safe=True, safe_entries=1, mismatch=True)
     assert _failed(memory) == {"PLANT_Speeds.timeout", "safe_state", "dbc_mismatch"}
-    _step(monitors, 1, mismatch=False)
+    _step(monitors, 1, MessageHealth(False, 1, 0, 0), safe_entries=1, mismatch=False)
     assert _failed(memory) == set()
+    _step(monitors, 2, MessageHealth(False, 1, 0, 0), safe_entries=2)  # in and out between
+    assert _failed(memory) == {"safe_state"}
 
 
 def test_overruns_fail_a_window_above_the_threshold(setup) -> None:
