@@ -6,7 +6,7 @@
     monitors.py     the node's health figures of a step -> fault_memory reports
     calibration.py  guarded calibration writes, queued until the next control step
     live.py         the values the control loop publishes each step for 0x22
-    transport.py    the ISO-TP endpoints (can-isotp over python-can) and their threads
+    transport.py    the ISO-TP endpoint (can-isotp over python-can), polled by the loop
     diagnostics.py  all of it built for one node, outliving the ECU logic
     nrc.py          negative response codes
 

@@ -1,28 +1,33 @@
-"""The UDS server on CAN: can-isotp endpoints over python-can, on a bus handle of their own.
+"""The UDS server on CAN: can-isotp's protocol logic over python-can, on a bus handle of its own.
 
-`serve(bus, server, on_reset)` starts a `DiagEndpoint` and returns it:
+A `DiagEndpoint` does no I/O of its own accord: each `poll()` reads what its bus handle holds,
+runs can-isotp's state machines, answers up to `max_requests` requests and sends the answers.
 
 - physical requests arrive on 0x7E0 and are answered on 0x7E8 (with ISO-TP flow control in
   both directions for long requests and answers);
 - functional requests arrive on 0x7DF. ISO 15765-2 allows them only as single frames, so that
-  stack listens and never sends; the answer goes out through the physical stack on 0x7E8,
-  where the tester sends its flow control for a long answer (on 0x7E0).
+  stack listens and never sends; its answers go out through the physical stack on 0x7E8, where
+  the tester sends its flow control for a long answer (on 0x7E0).
 
 The bus is the caller's, opened for this alone with the receive IDs SERVER_RECEIVE_IDS
 (`hevhil.bus.open_bus(args, SERVER_RECEIVE_IDS)`), so diagnostic frames never queue in the
-control loop's socket. A python-can Notifier reads it; each stack runs can-isotp's two threads;
-one serving thread per stack passes a request to the server (under a lock, with the time from
-`clock`), sends the answer, and after an ECUReset's answer has left calls `on_reset(type)`.
-All of them are started from a thread that first puts itself on SCHED_OTHER, so on a node
-that runs its loop on SCHED_FIFO the diagnostics run below the control loop, never beside it.
+control loop's socket. Who calls `poll()` is the caller's choice:
+
+- a real-time node calls it from its own loop after the step's command has left (no wait,
+  one request: a bounded piece of work in the loop's slack). Not a thread beside the loop: on
+  the development machine a serving thread in the same process, on SCHED_OTHER under a
+  SCHED_FIFO loop, raised the loop's overruns from 2-8 to 51-133 in 15 s (and on SCHED_FIFO
+  one below the loop, to 2-80), because the loop waits for the interpreter lock whenever the
+  thread holding it has been preempted;
+- `serve(bus, server)` runs it in a thread of its own, for a process that has no loop to share
+  it with (the tests, a stand-alone server).
 """
 
 from __future__ import annotations
 
-import os
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable
 from typing import Any
 
@@ -33,13 +38,11 @@ from hevhil.errors import HevhilError
 from hevhil.uds.catalog import (
     FUNCTIONAL_REQUEST_ID,
     ISOTP_PARAMS,
-    P2_STAR_SERVER_S,
     PHYSICAL_REQUEST_ID,
     RESPONSE_ID,
 )
 
-RECV_POLL_S = 0.05  # how soon a serving thread sees stop(); requests wake it at once
-START_TIMEOUT_S = 5.0
+SERVE_WAIT_S = 0.05  # how long serve()'s thread waits for a frame; it sees stop() this soon
 
 
 class DiagUnavailable(HevhilError):
@@ -55,122 +58,92 @@ def import_isotp() -> Any:
     return isotp
 
 
-def below_realtime() -> None:
-    """Put the calling thread (and the threads it starts) on the normal scheduler."""
-    try:
-        if os.sched_getscheduler(0) != os.SCHED_OTHER:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-    except (AttributeError, OSError):
-        pass  # no real-time scheduling here, so nothing to leave
-
-
 class DiagEndpoint:
-    """ISO-TP server endpoint; `start()`, then `stop()` (or use it as a context manager)."""
+    """ISO-TP server endpoint of `server` on `bus`, driven by `poll()`."""
 
     def __init__(self, bus: can.BusABC, server: UdsServer,
                  on_reset: Callable[[int], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        self._isotp = import_isotp()
+                 clock: Callable[[], float] = time.monotonic, max_requests: int = 1) -> None:
+        self._isotp = isotp = import_isotp()
         self.bus, self.server, self.on_reset, self.clock = bus, server, on_reset, clock
+        self.max_requests = max_requests
         self.requests: Counter[str] = Counter()  # by addressing: physical, functional
-        self.errors: Counter[str] = Counter()  # ISO-TP errors and failed sends, by kind
-        self._lock = threading.Lock()
-        self._stopping = threading.Event()
-        self._ready = threading.Event()
-        self._threads: list[threading.Thread] = []
-        self._stacks: list[Any] = []
-        self._notifier: can.Notifier | None = None
-        self._failure: BaseException | None = None
+        self.errors: Counter[str] = Counter()  # ISO-TP errors and refused sends, by kind
+        self._inbox: dict[int, deque[Any]] = {PHYSICAL_REQUEST_ID: deque(),
+                                              FUNCTIONAL_REQUEST_ID: deque()}
+        self.physical = self._stack(isotp, PHYSICAL_REQUEST_ID, {})
+        self.functional = self._stack(isotp, FUNCTIONAL_REQUEST_ID, {"listen_mode": True})
 
-    def start(self) -> DiagEndpoint:
-        main = threading.Thread(target=self._main, name="uds-physical", daemon=True)
-        self._threads.append(main)
-        main.start()
-        if not self._ready.wait(START_TIMEOUT_S) or self._failure is not None:
-            self.stop()
-            raise DiagUnavailable(f"the UDS server did not start: {self._failure}")
-        return self
-
-    def stop(self) -> None:
-        self._stopping.set()
-        for thread in self._threads:
-            if thread is not threading.current_thread():
-                thread.join(RECV_POLL_S * 20)
-        for stack in self._stacks:
-            stack.stop()
-        if self._notifier is not None:
-            self._notifier.stop()
-
-    def __enter__(self) -> DiagEndpoint:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
-
-    def _stack(self, rxid: int, **params: Any) -> Any:
-        isotp = self._isotp
+    def _stack(self, isotp: Any, rxid: int, params: dict[str, Any]) -> Any:
+        inbox = self._inbox[rxid]
         address = isotp.Address(isotp.AddressingMode.Normal_11bits, rxid=rxid, txid=RESPONSE_ID)
-        stack = isotp.NotifierBasedCanStack(self.bus, self._notifier, address=address,
-                                            error_handler=self._on_error,
-                                            params={**ISOTP_PARAMS, **params})
-        stack.txfn = self._guarded(stack.txfn)
-        stack.start()
-        self._stacks.append(stack)
-        return stack
+        return isotp.TransportLayerLogic(
+            rxfn=lambda timeout: inbox.popleft() if inbox else None, txfn=self._send_frame,
+            address=address, error_handler=self._on_error, params={**ISOTP_PARAMS, **params})
 
-    def _main(self) -> None:
+    def poll(self, wait_s: float = 0.0) -> int:
+        """Take the frames the bus holds (waiting up to `wait_s` for the first), run ISO-TP and
+        answer up to `max_requests` requests; returns how many were answered."""
+        self._read(wait_s)
+        self.physical.process()
+        self.functional.process()
+        answered = 0
+        for stack, addressing in ((self.physical, "physical"), (self.functional, "functional")):
+            while answered < self.max_requests and (request := stack.recv()) is not None:
+                answered += 1
+                self._answer(bytes(request), addressing)
+        return answered
+
+    def _read(self, wait_s: float) -> None:
+        frame = self.bus.recv(wait_s)
+        while frame is not None:
+            inbox = self._inbox.get(frame.arbitration_id)
+            if inbox is not None and not (frame.is_extended_id or frame.is_error_frame
+                                          or frame.is_remote_frame):
+                inbox.append(self._isotp.CanMessage(arbitration_id=frame.arbitration_id,
+                                                    data=bytes(frame.data)))
+            frame = self.bus.recv(0.0)
+
+    def _answer(self, request: bytes, addressing: str) -> None:
+        self.requests[addressing] += 1
+        response = self.server.handle(request, self.clock(), addressing == "functional")
+        reset = self.server.take_reset()
+        if response is not None:
+            self.physical.send(response)
+            self.physical.process(do_rx=False)  # out now: the whole of a single frame
+        if reset is not None and self.on_reset is not None:
+            self.on_reset(reset)  # after the answer left, as ISO 14229 orders it
+
+    def _send_frame(self, frame: Any) -> None:
         try:
-            below_realtime()  # before any thread starts: they inherit the policy
-            self._notifier = can.Notifier(self.bus, [], timeout=RECV_POLL_S)
-            self.physical = self._stack(PHYSICAL_REQUEST_ID, blocking_send=True)
-            functional = self._stack(FUNCTIONAL_REQUEST_ID, listen_mode=True)
-            side = threading.Thread(target=self._serve, args=(functional, "functional"),
-                                    name="uds-functional", daemon=True)
-            self._threads.append(side)
-            side.start()
-        except Exception as exc:  # reported by start() in the caller's thread
-            self._failure = exc
-            self._ready.set()
-            return
-        self._ready.set()
-        self._serve(self.physical, "physical")
-
-    def _serve(self, stack: Any, addressing: str) -> None:
-        functional = addressing == "functional"
-        while not self._stopping.is_set():
-            request = stack.recv(block=True, timeout=RECV_POLL_S)
-            if request is None:
-                continue
-            self.requests[addressing] += 1
-            with self._lock:
-                response = self.server.handle(bytes(request), self.clock(), functional)
-                reset = self.server.take_reset()
-            if response is not None:
-                self._send(response)
-            if reset is not None and self.on_reset is not None:
-                self.on_reset(reset)
-
-    def _send(self, response: bytes) -> None:
-        try:
-            self.physical.send(response, send_timeout=P2_STAR_SERVER_S)
-        except self._isotp.BlockingSendFailure as exc:  # the tester stopped listening
+            self.bus.send(can.Message(arbitration_id=frame.arbitration_id, data=frame.data,
+                                      is_extended_id=False))
+        except can.CanError as exc:  # the tester asks again; the server goes on
             self.errors[type(exc).__name__] += 1
-
-    def _guarded(self, txfn: Callable[[Any], None]) -> Callable[[Any], None]:
-        """can-isotp's frame sender, made to count a frame the bus refused: raised in
-        can-isotp's own thread, the error would end that thread and the server with it."""
-        def send(frame: Any) -> None:
-            try:
-                txfn(frame)
-            except can.CanError as exc:
-                self.errors[type(exc).__name__] += 1
-        return send
 
     def _on_error(self, error: Exception) -> None:
         self.errors[type(error).__name__] += 1
 
 
+class Serving:
+    """`endpoint` polled by a thread of its own until `stop()`."""
+
+    def __init__(self, endpoint: DiagEndpoint) -> None:
+        self.endpoint = endpoint
+        self._stopping = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="uds-server", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stopping.is_set():
+            self.endpoint.poll(SERVE_WAIT_S)
+
+    def stop(self) -> None:
+        self._stopping.set()
+        self._thread.join(SERVE_WAIT_S * 40)
+
+
 def serve(bus: can.BusABC, server: UdsServer, on_reset: Callable[[int], None] | None = None,
-          clock: Callable[[], float] = time.monotonic) -> DiagEndpoint:
-    """Start answering `server`'s requests on `bus`; returns the running endpoint."""
-    return DiagEndpoint(bus, server, on_reset, clock).start()
+          clock: Callable[[], float] = time.monotonic) -> Serving:
+    """Answer `server`'s requests on `bus` from a thread of its own; `.stop()` ends it."""
+    return Serving(DiagEndpoint(bus, server, on_reset, clock, max_requests=16))

@@ -149,7 +149,7 @@ def test_functional_requests_are_answered_and_unsupported_ones_stay_silent(
             bytes.fromhex("7F 22 13")
         # requests on one address are answered in order: nothing came for the first two
         assert functional.client.tester_present().positive
-        assert endpoint.requests["functional"] == 4
+        assert endpoint.endpoint.requests["functional"] == 4
     finally:
         functional.close()
         endpoint.stop()

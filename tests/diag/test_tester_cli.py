@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from uds_bench import SECRET, Bench, live_values
 
-from ecu_node.diag.transport import DiagEndpoint, serve
+from ecu_node.diag.transport import Serving, serve
 from hevhil.bus import free_udp_port, open_bus
 from hevhil.cli import main
 from hevhil.uds.catalog import SERVER_RECEIVE_IDS
@@ -23,7 +23,7 @@ from hevhil.uds.security import ENVIRONMENT
 @dataclass
 class Ecu:
     bench: Bench
-    endpoint: DiagEndpoint
+    endpoint: Serving
     port: int
 
     def diag(self, *argv: str) -> int:

@@ -1,45 +1,94 @@
-"""The ISO-TP endpoint as a node runs it: the Diagnostics bundle end to end, a tester that
-vanishes in the middle of a long answer, and threads that stay below a real-time loop."""
+"""The ISO-TP endpoint as a node runs it: polled from the node's loop (bounded work per call),
+the Diagnostics bundle end to end, and a tester that vanishes in the middle of a long answer."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-import textwrap
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import can
-import pytest
-from uds_bench import TIMEOUT_S, UdsTester, bus_pair, live_values
+from uds_bench import TIMEOUT_S, Bench, UdsTester, bus_pair, live_values
 
 from ecu_node.diag.diagnostics import Diagnostics, default_serial
 from ecu_node.diag.fault_memory import FaultContext
+from ecu_node.diag.transport import DiagEndpoint, serve
 from hevhil.dbc import Dbc
-from hevhil.uds.security import BENCH_DEFAULT, Secret
+from hevhil.uds.security import BENCH_DEFAULT, Secret, key_for
 
 INITIAL = {"smc.k": 1.0, "smc.chi": 100.0, "smc.sigma": 0.5, "fuzzy_pi.kp_min": 0.0,
            "fuzzy_pi.kp_max": 39.0, "fuzzy_pi.ki_min": 0.0, "fuzzy_pi.ki_max": 225.0}
+CONTROL_PERIOD_S = 0.002
 
 
-def test_the_bundle_a_node_keeps_serves_resets_and_reports(dbc: Dbc) -> None:
+def _frame(data_hex: str) -> can.Message:
+    data = bytes.fromhex(data_hex)
+    return can.Message(arbitration_id=0x7E0, is_extended_id=False,
+                       data=bytes([len(data)]) + data + b"\xcc" * (7 - len(data)))
+
+
+def test_each_poll_answers_at_most_one_request(bench: Bench) -> None:
+    server_bus, tester_bus = bus_pair("virtual")
+    endpoint = DiagEndpoint(server_bus, bench.server)
+    try:
+        assert endpoint.poll() == 0  # nothing waiting: returns at once
+        tester_bus.send(_frame("3E 00"))
+        tester_bus.send(_frame("22 F1 86"))
+        assert endpoint.poll() == 1
+        assert bytes(tester_bus.recv(TIMEOUT_S).data[:3]) == bytes.fromhex("02 7E 00")
+        assert tester_bus.recv(0) is None  # the second waits for the next step
+        assert endpoint.poll() == 1
+        assert bytes(tester_bus.recv(TIMEOUT_S).data[:5]) == bytes.fromhex("04 62 F1 86 01")
+    finally:
+        server_bus.shutdown()
+        tester_bus.shutdown()
+
+
+def _while_polling(poll: Callable[[float], Any], action: Callable[[], Any]) -> Any:
+    """Run `action` (a tester) in a thread while this one plays the node's loop, which
+    polls once per control period (bounded: TIMEOUT_S)."""
+    with ThreadPoolExecutor(1) as pool:
+        done = pool.submit(action)
+        deadline = time.monotonic() + TIMEOUT_S
+        while not done.done() and time.monotonic() < deadline:
+            poll(CONTROL_PERIOD_S)
+        return done.result(timeout=0)
+
+
+def test_the_bundle_a_node_keeps_serves_from_its_loop(dbc: Dbc) -> None:
     applied: list[dict[str, float]] = []
     diag = Diagnostics.create(dbc, default_serial(), Secret(BENCH_DEFAULT, "default"), INITIAL,
                               lambda changes: applied.append(dict(changes)))
     server_bus, tester_bus = bus_pair("virtual")
-    diag.start(server_bus)
+    diag.attach(server_bus)
+    assert diag.endpoint is not None
     tester = UdsTester(tester_bus)
+    tester.client.set_config("security_algo",
+                             lambda level, seed, params: key_for(BENCH_DEFAULT, seed))
     try:
         diag.live.publish(live_values())
-        code = diag.memory.codes[0]
-        diag.memory.report(code, True, FaultContext(1.0, 0, 0.0))
-        assert tester.client.ecu_reset(1).positive
-        assert diag.reset_requested.wait(TIMEOUT_S) and diag.reset_type == 1
+        diag.memory.report(diag.memory.codes[0], True, FaultContext(1.0, 0, 0.0))
+
+        def tester_session() -> dict[int, Any]:
+            client = tester.client
+            values = client.read_data_by_identifier(  # a 103-byte answer: FF, FC, 14 CFs
+                [0xF195, 0xF18C, 0xFD00, 0xFD01, 0xFD02, 0xFD03, 0xFD04, 0xFD05, 0xFD06,
+                 0xFD07, 0xFD10, 0xFD11, 0xFD20]).service_data.values
+            client.change_session(3)
+            client.unlock_security_access(1)
+            client.write_data_by_identifier(0xFD21, 99_000)
+            client.ecu_reset(1)
+            return dict(values)
+
+        values = _while_polling(diag.endpoint.poll, tester_session)
+        assert values[0xFD02] == (3,) and values[0xF18C].rstrip() == default_serial()
+        assert diag.calibration.apply_pending() == {} and applied == []  # the reset dropped it
+        assert diag.reset_requested.is_set() and diag.reset_type == 1
         diag.restarted()  # the node rebuilt its ECU logic
-        assert not diag.reset_requested.is_set()
         summary = diag.summary()
         assert summary["dtcs"] == {"U10B0-87": 0x6D}  # kept; not yet tested in the new cycle
-        assert summary["answers"] == {"positive": 1} and summary["requests"] == {"physical": 1}
-        assert len(default_serial()) <= 20
+        assert summary["answers"] == {"positive": 6}
     finally:
         tester.close()
         diag.stop()
@@ -47,58 +96,22 @@ def test_the_bundle_a_node_keeps_serves_resets_and_reports(dbc: Dbc) -> None:
         tester_bus.shutdown()
 
 
-def test_a_tester_that_stops_in_a_long_answer_does_not_stop_the_server(bench) -> None:
-    from ecu_node.diag.transport import serve
-
+def test_a_tester_that_stops_in_a_long_answer_does_not_stop_the_server(bench: Bench) -> None:
     server_bus, tester_bus = bus_pair("virtual")
-    endpoint = serve(server_bus, bench.server)
+    serving = serve(server_bus, bench.server)
     try:
         # 22 F195 F18C asks for 45 bytes: a first frame that waits for flow control, never sent
-        tester_bus.send(can.Message(arbitration_id=0x7E0, is_extended_id=False,
-                                    data=bytes.fromhex("05 22 F1 95 F1 8C CC CC")))
+        tester_bus.send(_frame("22 F1 95 F1 8C"))
         first = tester_bus.recv(TIMEOUT_S)
         assert first is not None and first.data[0] >> 4 == 1  # an ISO-TP first frame
         tester = UdsTester(tester_bus)  # a tester that does its part
         try:
-            answer = tester.client.read_data_by_identifier(0xF186)  # after the FC timeout
+            answer = tester.client.read_data_by_identifier(0xF186)
             assert answer.service_data.values[0xF186] == (1,)
         finally:
             tester.close()
-        assert endpoint.errors  # the abandoned answer is counted
+        assert serving.endpoint.errors == {"FlowControlTimeoutError": 1}  # counted, gone past
     finally:
-        endpoint.stop()
+        serving.stop()
         server_bus.shutdown()
         tester_bus.shutdown()
-
-
-POLICIES = textwrap.dedent("""
-    import os, sys, threading
-    sys.path.insert(0, sys.argv[1])
-    from uds_bench import Bench, bus_pair
-    from hevhil.dbc import load_dbc
-    from ecu_node.diag.transport import serve
-    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))  # the node's loop thread
-    server_bus, _ = bus_pair("virtual")
-    endpoint = serve(server_bus, Bench(load_dbc()).server)
-    own = threading.get_native_id()
-    others = [t.native_id for t in threading.enumerate() if t.native_id != own]
-    print(os.sched_getscheduler(0), *sorted({os.sched_getscheduler(tid) for tid in others}))
-    endpoint.stop()
-""")
-
-
-def _fifo_allowed() -> bool:
-    try:
-        return os.sched_get_priority_max(os.SCHED_FIFO) > 0 and os.geteuid() == 0
-    except (AttributeError, OSError):
-        return False
-
-
-@pytest.mark.skipif(not _fifo_allowed(), reason="needs root for SCHED_FIFO")
-def test_diagnostic_threads_run_below_a_real_time_loop() -> None:
-    here = os.path.dirname(__file__)
-    done = subprocess.run([sys.executable, "-c", POLICIES, here], capture_output=True,
-                          text=True, timeout=60, check=False)
-    assert done.returncode == 0, done.stderr
-    loop, *diagnostics = (int(p) for p in done.stdout.split())
-    assert loop == os.SCHED_FIFO and diagnostics == [os.SCHED_OTHER]

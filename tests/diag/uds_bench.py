@@ -26,7 +26,7 @@ from ecu_node.diag.fault_memory import FaultContext, FaultMemory
 from ecu_node.diag.live import LiveBoard, LiveValues
 from ecu_node.diag.security import SecurityAccess
 from ecu_node.diag.server import Identity, UdsServer
-from ecu_node.diag.transport import DiagEndpoint, serve
+from ecu_node.diag.transport import Serving, serve
 from hevhil.bus import free_udp_port, open_bus
 from hevhil.dbc import Dbc
 from hevhil.uds.catalog import SERVER_RECEIVE_IDS, build_catalog
@@ -156,7 +156,7 @@ class UdsTester:
 @dataclass
 class Link:
     bench: Bench
-    endpoint: DiagEndpoint
+    endpoint: Serving
     tester: UdsTester
     buses: tuple[can.BusABC, can.BusABC]
 
