@@ -5,24 +5,17 @@ from __future__ import annotations
 
 import pytest
 import udsoncan
-from uds_bench import INITIAL, SECRET, Link, live_values
-from udsoncan.exceptions import NegativeResponseException
+from uds_bench import INITIAL, SECRET, Link, live_values, refused
 
 from hevhil.uds.security import key_for
 
 NRC = udsoncan.Response.Code
 
 
-def _refused(call, *args) -> int:
-    with pytest.raises(NegativeResponseException) as refused:
-        call(*args)
-    return refused.value.response.code
-
-
 def _wrong_key(link: Link) -> int:
     seed = link.client.request_seed(1).service_data.seed
     wrong = bytes(b ^ 0xFF for b in key_for(SECRET, seed))
-    return _refused(link.client.send_key, 2, wrong)
+    return refused(link.client.send_key, 2, wrong)
 
 
 def test_the_key_is_hmac_sha256_of_the_seed_and_unlocks(link: Link) -> None:
@@ -40,10 +33,10 @@ def test_three_wrong_keys_lock_out_until_the_delay_expires(link: Link) -> None:
     client.change_session(3)
     assert [_wrong_key(link) for _ in range(3)] == [
         NRC.InvalidKey, NRC.InvalidKey, NRC.ExceedNumberOfAttempts]
-    assert _refused(client.request_seed, 1) == NRC.RequiredTimeDelayNotExpired
+    assert refused(client.request_seed, 1) == NRC.RequiredTimeDelayNotExpired
     clock.advance(9.9)
     client.change_session(3)  # S3 has expired meanwhile
-    assert _refused(client.request_seed, 1) == NRC.RequiredTimeDelayNotExpired
+    assert refused(client.request_seed, 1) == NRC.RequiredTimeDelayNotExpired
     clock.advance(0.2)
     assert client.unlock_security_access(1).positive
 
@@ -55,16 +48,16 @@ def test_the_lock_out_survives_a_session_change_and_a_reset(fast_link: Link) -> 
         _wrong_key(fast_link)
     client.ecu_reset(1)
     client.change_session(3)
-    assert _refused(client.request_seed, 1) == NRC.RequiredTimeDelayNotExpired
+    assert refused(client.request_seed, 1) == NRC.RequiredTimeDelayNotExpired
 
 
 def test_a_key_needs_a_seed_before_it_and_each_seed_serves_one_key(fast_link: Link) -> None:
     client = fast_link.client
     client.change_session(3)
-    assert _refused(client.send_key, 2, bytes(4)) == NRC.RequestSequenceError
+    assert refused(client.send_key, 2, bytes(4)) == NRC.RequestSequenceError
     seed = client.request_seed(1).service_data.seed
-    assert _refused(client.send_key, 2, bytes(4)) == NRC.InvalidKey
-    assert _refused(client.send_key, 2, key_for(SECRET, seed)) == NRC.RequestSequenceError
+    assert refused(client.send_key, 2, bytes(4)) == NRC.InvalidKey
+    assert refused(client.send_key, 2, key_for(SECRET, seed)) == NRC.RequestSequenceError
 
 
 @pytest.mark.parametrize("request_hex, nrc", [
@@ -99,10 +92,10 @@ def test_a_write_is_queued_then_applied_at_the_next_step_and_read_back(link: Lin
 
 def test_writes_need_the_extended_session_and_security_access(fast_link: Link) -> None:
     client = fast_link.client
-    assert _refused(client.write_data_by_identifier, 0xFD20, 1) == \
+    assert refused(client.write_data_by_identifier, 0xFD20, 1) == \
         NRC.ServiceNotSupportedInActiveSession
     client.change_session(3)
-    assert _refused(client.write_data_by_identifier, 0xFD20, 1) == NRC.SecurityAccessDenied
+    assert refused(client.write_data_by_identifier, 0xFD20, 1) == NRC.SecurityAccessDenied
     assert fast_link.bench.calibration.apply_pending() == {}
 
 
@@ -112,9 +105,9 @@ def test_writes_need_the_extended_session_and_security_access(fast_link: Link) -
     (0xFD23, 40_001),  # kp_min above the kp_max in effect (40)
     (0xFD26, 9_999),  # ki_max below the ki_min in effect (10)
 ])
-def test_out_of_range_writes_are_refused(fast_link: Link, did: int, raw: int) -> None:
+def test_out_of_range_writes_arerefused(fast_link: Link, did: int, raw: int) -> None:
     _unlocked(fast_link)
-    assert _refused(fast_link.client.write_data_by_identifier, did, raw) == \
+    assert refused(fast_link.client.write_data_by_identifier, did, raw) == \
         NRC.RequestOutOfRange
     assert fast_link.bench.calibration.apply_pending() == {}
 
@@ -130,7 +123,7 @@ def test_a_range_moves_when_written_in_order(fast_link: Link) -> None:
 def test_writes_are_refused_while_the_clutch_slips(fast_link: Link) -> None:
     _unlocked(fast_link)
     fast_link.bench.live.publish(live_values(clutch_slipping=True))
-    assert _refused(fast_link.client.write_data_by_identifier, 0xFD20, 3000) == \
+    assert refused(fast_link.client.write_data_by_identifier, 0xFD20, 3000) == \
         NRC.ConditionsNotCorrect
     fast_link.bench.live.publish(live_values(clutch_slipping=False))
     assert fast_link.client.write_data_by_identifier(0xFD20, 3000).positive

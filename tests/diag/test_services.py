@@ -7,16 +7,9 @@ import importlib.metadata
 
 import pytest
 import udsoncan
-from uds_bench import SERIAL, Bench, Link, UdsTester, bus_pair, live_values
-from udsoncan.exceptions import NegativeResponseException
+from uds_bench import SERIAL, Bench, Link, UdsTester, bus_pair, live_values, refused
 
 NRC = udsoncan.Response.Code
-
-
-def _refused(call, *args) -> int:
-    with pytest.raises(NegativeResponseException) as refused:
-        call(*args)
-    return refused.value.response.code
 
 
 def test_sessions_switch_and_answer_their_timing(link: Link) -> None:
@@ -28,8 +21,8 @@ def test_sessions_switch_and_answer_their_timing(link: Link) -> None:
     assert client.read_data_by_identifier(0xF186).service_data.values[0xF186] == (1,)
 
 
-def test_unsupported_session_is_refused(link: Link) -> None:
-    assert _refused(link.client.change_session, 2) == NRC.SubFunctionNotSupported
+def test_unsupported_session_isrefused(link: Link) -> None:
+    assert refused(link.client.change_session, 2) == NRC.SubFunctionNotSupported
 
 
 def test_one_read_returns_identity_and_live_values(link: Link) -> None:
@@ -115,7 +108,7 @@ def test_s3_timeout_relocks_security(fast_link: Link) -> None:
     assert fast_link.tester.raw(bytes.fromhex("2E FD20 00000001")).code == \
         NRC.ServiceNotSupportedInActiveSession
     client.change_session(3)
-    assert _refused(client.write_data_by_identifier, 0xFD20, 1) == NRC.SecurityAccessDenied
+    assert refused(client.write_data_by_identifier, 0xFD20, 1) == NRC.SecurityAccessDenied
 
 
 def test_ecu_reset_answers_then_signals_the_node(link: Link) -> None:
@@ -130,7 +123,7 @@ def test_ecu_reset_answers_then_signals_the_node(link: Link) -> None:
 
 def test_ecu_reset_is_refused_while_the_clutch_slips(fast_link: Link) -> None:
     fast_link.bench.live.publish(live_values(clutch_slipping=True))
-    assert _refused(fast_link.client.ecu_reset, 1) == NRC.ConditionsNotCorrect
+    assert refused(fast_link.client.ecu_reset, 1) == NRC.ConditionsNotCorrect
     assert fast_link.bench.resets == []
 
 

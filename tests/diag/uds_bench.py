@@ -12,14 +12,17 @@ from __future__ import annotations
 import argparse
 import itertools
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import can
 import isotp
+import pytest
 import udsoncan
 from udsoncan.client import Client
 from udsoncan.connections import PythonIsoTpConnection
+from udsoncan.exceptions import NegativeResponseException
 
 from ecu_node.diag.calibration import Calibration
 from ecu_node.diag.fault_memory import FaultContext, FaultMemory
@@ -176,3 +179,10 @@ def close_link(link: Link) -> None:
     link.endpoint.stop()
     for bus in link.buses:
         bus.shutdown()
+
+
+def refused(call: Callable[..., Any], *args: Any) -> int:
+    """The negative response code udsoncan raised for `call(*args)`."""
+    with pytest.raises(NegativeResponseException) as raised:
+        call(*args)
+    return int(raised.value.response.code)
