@@ -206,11 +206,10 @@ def _snapshot_text(catalog: Catalog, record: dict[str, Any]) -> str:
 
 
 def _read_dtc(client: Any, catalog: Catalog, args: argparse.Namespace) -> Result:
-    table = {dtc.code: dtc for dtc in dtcs.dtc_table(load_dbc(args.dbc))}
     found = client.get_dtc_by_status_mask(args.mask).service_data.dtcs
     rows, lines = [], []
     for dtc in found:
-        known = table.get(dtc.id)
+        known = catalog.dtcs.get(dtc.id)
         status = dtc.status.get_byte_as_int()
         snaps = client.get_dtc_snapshot_by_dtc_number(dtc.id, 0xFF).service_data.dtcs[0]
         extended = client.get_dtc_extended_data_by_dtc_number(
@@ -236,13 +235,10 @@ def _clear_dtc(client: Any, catalog: Catalog, args: argparse.Namespace) -> Resul
 
 
 def _session(client: Any, catalog: Catalog, args: argparse.Namespace) -> Result:
-    session = Session[args.session.upper()]
-    data = client.change_session(session).service_data
-    timing = {"p2_ms": round(data.p2_server_max * 1000), "p2_star_ms":
-              round(data.p2_star_server_max * 1000)} if data.p2_server_max is not None else {}
-    return {"session": args.session, **timing}, [f"session {args.session} " + " ".join(
-        f"{key.removesuffix('_ms').upper().replace('_STAR', '*')} {value} ms"
-        for key, value in timing.items())]
+    data = client.change_session(Session[args.session.upper()]).service_data
+    p2_ms, p2_star_ms = (round(data.p2_server_max * 1000), round(data.p2_star_server_max * 1000))
+    line = f"session {args.session} P2 {p2_ms} ms P2* {p2_star_ms} ms"
+    return {"session": args.session, "p2_ms": p2_ms, "p2_star_ms": p2_star_ms}, [line]
 
 
 def _reset(client: Any, catalog: Catalog, args: argparse.Namespace) -> Result:

@@ -68,7 +68,8 @@ class Calibration:
         with self._lock:
             changes, self._pending = self._pending, {}
         self._apply(changes)
-        self._in_effect.update(changes)
+        with self._lock:
+            self._in_effect.update(changes)
         self.applied += len(changes)
         return changes
 

@@ -37,7 +37,7 @@ from ecu_node.diag.server import Identity, UdsServer
 from ecu_node.diag.transport import DiagEndpoint, Serving
 from hevhil.dbc import Dbc
 from hevhil.uds.catalog import build_catalog
-from hevhil.uds.dtcs import FAILED_MASK, dtc_table, dtc_text
+from hevhil.uds.dtcs import FAILED_MASK, dtc_text
 from hevhil.uds.security import Secret
 
 
@@ -64,7 +64,7 @@ class Diagnostics:
     def create(cls, dbc: Dbc, serial: str, secret: Secret, initial: Mapping[str, float],
                apply: Apply) -> Diagnostics:
         catalog = build_catalog(dbc)
-        table = dtc_table(dbc)
+        table = tuple(catalog.dtcs.values())
         memory = FaultMemory(table)
         calibration = Calibration(catalog.writable, initial, apply)
         live = LiveBoard()

@@ -1,4 +1,4 @@
-"""ISO-TP addressing, UDS timing and the data identifiers (DIDs) of the bench ECU.
+"""ISO-TP addressing, UDS timing, the data identifiers (DIDs) and the DTCs of the bench ECU.
 
 The diagnostic CAN IDs are not DBC messages: every DBC message carries the E2E CRC, an alive
 counter and a cycle time, and the loader, the codec, the monitor and the bus-load table rely on
@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 from hevhil.dbc import Dbc
 from hevhil.errors import ConfigError
+from hevhil.uds.dtcs import DtcDef, dtc_table
 
 # ISO 15765-4 11-bit normal addressing: the first ECU answers on its request ID + 8.
 PHYSICAL_REQUEST_ID = 0x7E0
@@ -145,10 +146,11 @@ MESSAGE_NONE = 0xFFFF
 
 @dataclass(frozen=True)
 class Catalog:
-    """Every DID of the bench ECU, by number; built from the DBC the node loaded."""
+    """Every DID and DTC of the bench ECU; built from the DBC the node loaded."""
 
     dids: Mapping[int, Did]
     message_names: Mapping[int, str]  # CAN ID -> DBC message name, for snapshots
+    dtcs: Mapping[int, DtcDef]  # by code
 
     def by_name(self, name: str) -> Did:
         for did in self.dids.values():
@@ -192,4 +194,5 @@ def build_catalog(dbc: Dbc) -> Catalog:
         dids.append(Did(number, name, "uint", 4, scale, unit, "calibration (extended session, "
                         "security access)", limits=(low, high)))
     table = {did.number: did for did in sorted(dids, key=lambda d: d.number)}
-    return Catalog(table, {m.frame_id: m.name for m in dbc.db.messages})
+    return Catalog(table, {m.frame_id: m.name for m in dbc.db.messages},
+                   {dtc.code: dtc for dtc in dtc_table(dbc)})
