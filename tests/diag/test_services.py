@@ -148,3 +148,9 @@ def test_functional_requests_are_answered_and_unsupported_ones_stay_silent(
         endpoint.stop()
         server_bus.shutdown()
         tester_bus.shutdown()
+
+
+def test_an_answer_longer_than_iso_tp_carries_is_refused(fast_link: Link) -> None:
+    # a 401-byte request (multi-frame, with the server's flow control) for 200 x 22 bytes
+    request = bytes([0x22]) + bytes.fromhex("F195") * 200
+    assert fast_link.tester.raw_bytes(request) == bytes([0x7F, 0x22, NRC.ResponseTooLong])
