@@ -14,13 +14,12 @@ The bus is the caller's, opened for this alone with the receive IDs SERVER_RECEI
 control loop's socket. Who calls `poll()` is the caller's choice:
 
 - a real-time node calls it from its own loop after the step's command has left (no wait,
-  one request: a bounded piece of work in the loop's slack). Not a thread beside the loop: on
-  the development machine a serving thread in the same process, on SCHED_OTHER under a
-  SCHED_FIFO loop, raised the loop's overruns from 2-8 to 51-133 in 15 s (and on SCHED_FIFO
-  one below the loop, to 2-80), because the loop waits for the interpreter lock whenever the
-  thread holding it has been preempted;
-- `serve(bus, server)` runs it in a thread of its own, for a process that has no loop to share
-  it with (the tests, a stand-alone server).
+  one request: a bounded piece of work in the loop's slack), so no other thread competes with
+  the loop for the interpreter lock. A first version ran can-isotp's threaded stacks (seven
+  threads) on SCHED_OTHER beside a SCHED_FIFO loop: its overruns rose from 2-8 to 51-133 per
+  15 s, the loop waiting for the lock while a preempted thread held it (README, Diagnostics);
+- `serve(bus, server)` polls it from one thread of its own, for a process that has no loop to
+  share it with (the tests, a stand-alone server).
 """
 
 from __future__ import annotations
