@@ -115,3 +115,11 @@ def test_a_tester_that_stops_in_a_long_answer_does_not_stop_the_server(bench: Be
         serving.stop()
         server_bus.shutdown()
         tester_bus.shutdown()
+
+
+def test_the_round_trip_benchmark_runs() -> None:
+    from benchmarks.uds_roundtrip import measure
+
+    lines = measure(20)
+    assert [line.split(":")[0] for line in lines] == [
+        "python-can frame echo", "UDS read, one DID", "UDS read, 13 DIDs (103 bytes)"]
