@@ -66,6 +66,15 @@ def _child(mode: str, port: int) -> subprocess.Popen[str]:
     return child
 
 
+def _stop(child: subprocess.Popen[str]) -> None:
+    """Close the child's stdin (the server's signal to stop), end it, close its pipes."""
+    assert child.stdin is not None and child.stdout is not None
+    child.stdin.close()
+    child.terminate()
+    child.wait()
+    child.stdout.close()
+
+
 def _timed(call: Callable[[], object], n: int) -> dict[str, float]:
     for _ in range(n // 20):  # warm-up
         call()
@@ -95,8 +104,7 @@ def measure(n: int) -> list[str]:
                        is_extended_id=False)
     lines.append(_line("python-can frame echo", _timed(lambda: (bus.send(ping), bus.recv(2)), n)))
     bus.shutdown()
-    echo.terminate()
-    echo.wait()
+    _stop(echo)
 
     port = free_udp_port()
     server = _child("--serve", port)
@@ -119,9 +127,7 @@ def measure(n: int) -> list[str]:
             lambda: client.read_data_by_identifier(THIRTEEN_DIDS), n)))
     notifier.stop()
     bus.shutdown()
-    assert server.stdin is not None
-    server.stdin.close()
-    server.wait()
+    _stop(server)
     return lines
 
 
