@@ -131,8 +131,11 @@ def _client(args: argparse.Namespace, catalog: Catalog) -> Iterator[Any]:
     config.update(data_identifiers=_codecs(udsoncan, catalog), request_timeout=args.timeout,
                   p2_timeout=args.timeout, use_server_timing=False, extended_data_size=1,
                   security_algo=lambda level, seed, params: key_for(secret.value, seed))
-    for name in _QUIET_LOGGERS:
-        logging.getLogger(name).propagate = False
+    for name in _QUIET_LOGGERS:  # no handler at all would fall back to logging.lastResort
+        quiet = logging.getLogger(name)
+        quiet.propagate = False
+        if not quiet.handlers:
+            quiet.addHandler(logging.NullHandler())
     bus, description = open_bus(args, receive_ids=[RESPONSE_ID])
     print(f"hevhil diag: {description}", file=sys.stderr)
     notifier = can.Notifier(bus, [], timeout=0.1)  # stop() waits for one recv
