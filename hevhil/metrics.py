@@ -29,18 +29,24 @@ WINDOW_AFTER_S = 2.0
 COMFORT_LIMITS = {"germany": 10.0, "china": 17.64}  # m/s^3, quoted by the seed
 
 
-def lowpass_zero_phase(x: np.ndarray, dt: float, cutoff_hz: float) -> np.ndarray:
-    """2nd-order Butterworth low-pass applied forward and backward.
+def butterworth2(dt: float, cutoff_hz: float) -> tuple[tuple[float, float, float],
+                                                       tuple[float, float]]:
+    """(b0, b1, b2), (a1, a2) of a 2nd-order Butterworth low-pass (bilinear transform).
 
-    Written out (one biquad, bilinear transform) rather than pulling in SciPy
-    for a single filter; tests compare its gain with the analytic response.
+    Written out (one biquad) rather than pulling in SciPy for a single filter; the live
+    dashboard runs the same biquad forward only, sample by sample.
     """
     k = math.tan(math.pi * cutoff_hz * dt)
     q = 1.0 / math.sqrt(2.0)
     norm = 1.0 / (1.0 + k / q + k * k)
     b0 = k * k * norm
-    b = (b0, 2.0 * b0, b0)
-    a = (2.0 * (k * k - 1.0) * norm, (1.0 - k / q + k * k) * norm)
+    return (b0, 2.0 * b0, b0), (2.0 * (k * k - 1.0) * norm, (1.0 - k / q + k * k) * norm)
+
+
+def lowpass_zero_phase(x: np.ndarray, dt: float, cutoff_hz: float) -> np.ndarray:
+    """2nd-order Butterworth low-pass applied forward and backward (no lag); tests compare
+    its gain with the analytic response."""
+    b, a = butterworth2(dt, cutoff_hz)
     forward = _biquad(np.asarray(x, dtype=float), b, a)
     return _biquad(forward[::-1], b, a)[::-1]
 
