@@ -101,6 +101,7 @@ TOOLS = (
     ("sweep", "robustness sweep of in-process runs on a Dask cluster"),
     ("report", "Table 5 beside the seed's, as Markdown/JSON, with the figures"),
     ("inject", "a third node putting a timed fault plan on the bus"),
+    ("dashboard", "live dashboard in the browser: plots, message health, every signal"),
 )
 
 
