@@ -7,7 +7,7 @@ runs alike, and a derivative is taken over simulated seconds, not over however f
 run happens to play.
 
 One row per ROW_STEPS control steps (10 ms of simulated time: 3,000 rows for a 30 s window),
-taken at a PLANT_Speeds frame with the latest value of every column. Jerk is worked out on
+taken at the first PLANT_Speeds frame of each 10 ms with the latest value of every column. Jerk is worked out on
 every control step and the row keeps the largest |jerk| of its 10 ms, sign included, so a
 spike shorter than a row is not decimated away.
 
@@ -142,8 +142,8 @@ class Timeline:
             if "VehicleAccel" in self.latest else None
         if jerk is not None and (self._peak is None or abs(jerk) > abs(self._peak)):
             self._peak = jerk
-        if self._row_k is None or k - self._row_k >= ROW_STEPS:
-            self._append(k)
+        if self._row_k is None or k // ROW_STEPS != self._row_k // ROW_STEPS:
+            self._append(k)  # the first step of each 10 ms seen: rows stay on the grid
 
     def _append(self, k: int) -> None:
         t = k * CONTROL_S

@@ -5,7 +5,10 @@
 const $ = (id) => document.getElementById(id);
 const dashboard = (window.dashboard = { data: {}, updates: 0, latency: [], view: null });
 const COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf"];
-const BAND_COLORS = ["#cfe3f5", "#ffe0a8", "#f7c6c7", "#c9ecc4", "#9fd39a", "#6cb96a", "#e34a4a"];
+const BAND_COLORS = {  // by value of the DBC's value tables
+  DriveMode: ["#bcd7f0", "#ffd27f", "#f4a6a6", "#c9a6e8", "#a6e0d0", "#6cb96a", "#e34a4a", "#999"],
+  ClutchState: ["#dddddd", "#ffb347", "#4f9a4c"],
+};
 let config = null, plots = [], windowS = 20;
 
 // ---- plots ------------------------------------------------------------------------------
@@ -37,7 +40,8 @@ function limitLines(limits) {  // the comfort limits, drawn across the jerk plot
 
 function drawBands(u) {  // drive mode in the top half, clutch state in the bottom half
   const ctx = u.ctx, xs = u.data[0], { top, height } = u.bbox;
-  [[1, top, height / 2], [2, top + height / 2, height / 2]].forEach(([series, y, h]) => {
+  [[1, "DriveMode", top], [2, "ClutchState", top + height / 2]].forEach(([series, name, y]) => {
+    const h = height / 2, colors = BAND_COLORS[name];
     const values = u.data[series];
     let start = 0;
     for (let i = 1; i <= xs.length; i++) {
@@ -45,7 +49,7 @@ function drawBands(u) {  // drive mode in the top half, clutch state in the bott
       if (values[start] !== null && values[start] !== undefined) {
         const x0 = u.valToPos(xs[start], "x", true);
         const x1 = u.valToPos(xs[Math.min(i, xs.length - 1)], "x", true);
-        ctx.fillStyle = BAND_COLORS[(values[start] + (series === 2 ? 3 : 0)) % BAND_COLORS.length];
+        ctx.fillStyle = colors[values[start]] || "#999";
         ctx.fillRect(x0, y, Math.max(1, x1 - x0), h - 1);
       }
       start = i;
@@ -94,11 +98,11 @@ function buildPlots() {
   ], { height: 70, legend: false, scales: { y: { range: [0, 1] } },
        axes: [{ show: false }], hooks: { drawClear: [drawBands] } });
   const legend = [];
-  Object.entries(config.bands.DriveMode).forEach(([v, name]) =>
-    legend.push(`<span style="background:${BAND_COLORS[v % 7]}">${name}</span>`));
-  legend.push(" · clutch: ");
-  Object.entries(config.bands.ClutchState).forEach(([v, name]) =>
-    legend.push(`<span style="background:${BAND_COLORS[(+v + 3) % 7]}">${name}</span>`));
+  for (const [signal, title] of [["DriveMode", "drive mode: "], ["ClutchState", " clutch: "]]) {
+    legend.push(title);
+    Object.entries(config.bands[signal]).forEach(([v, name]) =>
+      legend.push(`<span style="background:${BAND_COLORS[signal][v] || "#999"}">${name}</span>`));
+  }
   $("band-legend").innerHTML = legend.join("");
 }
 
