@@ -1,7 +1,8 @@
 """`python -m benchmarks [--quick] [--out DIR]`: every section, then bench.json and bench.md.
 
 Full run (the README's figures): 30 s per loop-lateness measurement (x 3 loops x 2 policies),
-a 30 s realtime HIL run, the 30 s scenario per case in process and in lockstep, the sweep.
+a 30 s realtime HIL run, the 30 s scenario per case in process and in lockstep, the sweep,
+and a realtime run with the dashboard off, on, off, on for 10 s each.
 `--quick` (CI: proves the benchmarks still run, whole run well under a minute) shortens
 everything to fractions of a second and skips the sweep; its figures mean nothing.
 """
@@ -19,6 +20,7 @@ from pathlib import Path
 from benchmarks import (
     busload_bench,
     codec_bench,
+    dashboard_bench,
     hil,
     lateness,
     machine,
@@ -32,9 +34,9 @@ from hevhil.nodes import jsonable
 from hevhil.paths import default_config_dir
 
 FULL = {"loop_s": 30.0, "realtime_s": 30.0, "scenario_s": None, "lockstep_s": None,
-        "codec_frames": 2000, "sweep": True}
+        "codec_frames": 2000, "sweep": True, "dashboard_phase_s": 10.0}
 QUICK = {"loop_s": 0.4, "realtime_s": 0.6, "scenario_s": 0.2, "lockstep_s": 0.4,
-         "codec_frames": 50, "sweep": False}
+         "codec_frames": 50, "sweep": False, "dashboard_phase_s": 0.5}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -79,6 +81,8 @@ def run(quick: bool, out: Path, cases: tuple[str, ...]) -> dict:
                                size["lockstep_s"] or scenario_s, out)
     result["sweep"] = (_step("sweep", sweep_bench.run, out) if size["sweep"]
                        else {"skipped": "--quick"})
+    result["dashboard"] = _step("dashboard beside a realtime run", dashboard_bench.run,
+                                size["dashboard_phase_s"], out)
     static = busload_bench.static(dbc)
     result["bus_load"] = {"static": static,
                           "measured": busload_bench.measured(result["realtime"], static["bitrate"])}

@@ -91,6 +91,9 @@ class ProbedPlant(PlantNode):
 def main(argv: Sequence[str] | None = None) -> int:
     parser = node_parser("benchmarks.plant_probe", "plant_node with a stopwatch")
     parser.add_argument("--probe-out", type=Path, required=True)
+    parser.add_argument("--samples-out", type=Path,
+                        help="also write each step's lateness and the loop's start (monotonic "
+                             "ns), to split the run by what else ran when")
 
     def body(args: argparse.Namespace) -> int:
         started = start(args, "plant", lambda dbc: [m.frame_id for m in dbc.received_by(NODE)])
@@ -98,10 +101,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         n_control = round(duration_s(args, started.config) / (0.001 * STEPS_PER_CONTROL))
         try:
             node.run_realtime(n_control)
+            ended_ns = time.monotonic_ns()
         finally:
             started.close()
             write_summary(args.summary, node.summary(args.clock, args.case))
         args.probe_out.write_text(json.dumps(node.probe()), encoding="utf-8")
+        if args.samples_out is not None:  # step i was due at t0 + i ms
+            t0_ns = ended_ns - round(node.wall_s * 1e9)
+            args.samples_out.write_text(json.dumps(
+                {"t0_ns": t0_ns, "period_ns": node.timing.period_ns,
+                 "lateness_ns": list(node.timing.samples)}), encoding="utf-8")
         return 0
 
     return main_guard("plant", body, parser, argv)

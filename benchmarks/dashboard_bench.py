@@ -1,0 +1,199 @@
+"""Section 7: the dashboard beside a realtime HIL run (case III, ~1.5 k frames/s).
+
+One realtime run of `python -m ecu_node` and the probed plant (benchmarks.plant_probe) on a
+port of its own, in four phases of equal length: off, on, off, on. "On" is `hevhil dashboard`
+on the run's bus with a headless Chromium page open on it (Debian's, through Playwright);
+"off" is neither. The plant's per-step lateness is split by the phase its deadline fell in,
+so the nodes' lateness with and without the dashboard is compared within the same run.
+While on: the dashboard's and Chromium's CPU (from /proc, % of one core), the page's updates
+per second, frame-to-screen latency (the newest frame's kernel receive time to the second
+animation frame after the update that carried it, measured in the page) and page weight.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import time
+import urllib.request
+from pathlib import Path
+
+from benchmarks import browser
+from benchmarks.hil import bus_flags
+from benchmarks.procs import Child, finish_all, module_argv
+from benchmarks.stats import percentile, ratio, summarise_ns
+from hevhil.bus import free_udp_port
+
+PHASES = ("off", "on", "off", "on")
+OVERHEAD_S = 12.0  # per run: the dashboard's and Chromium's start-up in each "on" phase
+WAIT_S = 60.0
+TICK_S = os.sysconf("SC_CLK_TCK")
+
+
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds of one process so far (0 once it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / TICK_S
+
+
+def descendants(pid: int, name: str) -> list[int]:
+    """Processes under `pid` (any depth) whose command name contains `name`."""
+    parents: dict[int, int] = {}
+    names: dict[int, str] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            names[int(entry.name)] = stat[stat.index("(") + 1:stat.rindex(")")]
+            parents[int(entry.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+    found, frontier = [], {pid}
+    while frontier:
+        frontier = {p for p, parent in parents.items() if parent in frontier}
+        found += [p for p in frontier if name in names.get(p, "")]
+    return found
+
+
+def wait_in_log(log: Path, pattern: str, child: Child) -> re.Match:
+    deadline = time.monotonic() + WAIT_S
+    while time.monotonic() < deadline:
+        found = re.search(pattern, log.read_text(encoding="utf-8", errors="replace"))
+        if found:
+            return found
+        if child.poll() is not None:
+            break
+        time.sleep(0.05)  # polling a child's log file
+    raise RuntimeError(f"no {pattern!r} in {log} within {WAIT_S:g} s")
+
+
+def dashboard_argv(port: int) -> list[str]:
+    return module_argv("hevhil.cli", "dashboard", "--port", "0", *bus_flags(port))
+
+
+def on_phase(playwright, argv: list[str], phase_s: float, log: Path) -> dict:
+    """Start the server `argv` and a page on it, measure for `phase_s`, close both."""
+    dash = Child(argv, log)
+    chromium = browser.launch(playwright)
+    try:
+        url = wait_in_log(log, r"serving (http://\S+)", dash).group(1)
+        page = chromium.new_page()
+        weights: list[int] = []
+        page.on("response", lambda r: weights.append(_body_size(r)))
+        page.goto(url)
+        page.wait_for_function("window.dashboard && window.dashboard.updates > 0 && "
+                               "window.dashboard.latency.length", timeout=WAIT_S * 1000)
+        chrome = descendants(os.getpid(), "chrom")
+        started = time.monotonic_ns()
+        cpu0 = cpu_s(dash.proc.pid), sum(cpu_s(p) for p in chrome)
+        updates0 = page.evaluate("window.dashboard.updates")
+        page.evaluate("window.dashboard.latency = []")
+        time.sleep(phase_s)  # the measurement window itself
+        ended = time.monotonic_ns()
+        cpu1 = cpu_s(dash.proc.pid), sum(cpu_s(p) for p in chrome)
+        updates, latency = page.evaluate("[window.dashboard.updates, window.dashboard.latency]")
+        frames_per_s = _frames_per_s(url)
+    finally:
+        chromium.close()
+        dash.kill()
+        dash.finish(30)
+    wall = (ended - started) / 1e9
+    ordered = sorted(x * 1e3 for x in latency)
+    return {"window_ns": (started, ended), "dashboard_cpu_pct": 100 * (cpu1[0] - cpu0[0]) / wall,
+            "chromium_cpu_pct": 100 * (cpu1[1] - cpu0[1]) / wall,
+            "updates_per_s": (updates - updates0) / wall, "latency_n": len(ordered),
+            "latency_p50_ms": percentile(ordered, 50), "latency_p99_ms": percentile(ordered, 99),
+            "latency_max_ms": ordered[-1] if ordered else None,
+            "page_kib": sum(weights) / 1024, "bus_frames_per_s": frames_per_s}
+
+
+def _frames_per_s(url: str) -> float | None:
+    """The bus rate the dashboard saw (None from a server without /api/view)."""
+    try:
+        with urllib.request.urlopen(url + "api/view", timeout=10) as answer:
+            return float(json.loads(answer.read())["frames_per_s"])
+    except OSError:
+        return None
+
+
+def _body_size(response) -> int:
+    try:
+        return len(response.body())
+    except Exception:  # noqa: BLE001 - a websocket upgrade or redirect has no body
+        return 0
+
+
+def realtime_pair(port: int, seconds: float, workdir: Path) -> tuple[Child, Child, Path]:
+    """(plant, ECU, the plant's samples file) of a realtime case III run on `port`."""
+    flags = [*bus_flags(port), "--clock", "realtime", "--case", "III",
+             "--duration", f"{seconds:g}"]
+    samples_file = workdir / "dashboard-plant-samples.json"
+    ecu = Child(module_argv("ecu_node", *flags), workdir / "dashboard-ecu.log")
+    plant = Child(module_argv("benchmarks.plant_probe", *flags, "--probe-out",
+                              str(workdir / "dashboard-probe.json"), "--samples-out",
+                              str(samples_file)), workdir / "dashboard-plant.log")
+    return plant, ecu, samples_file
+
+
+def run(phase_s: float, workdir: Path) -> dict:
+    problem = browser.missing()
+    if problem is not None:
+        return {"skipped": problem}
+    from playwright.sync_api import sync_playwright
+
+    port = free_udp_port()
+    plant, ecu, samples_file = realtime_pair(port, len(PHASES) * phase_s + OVERHEAD_S, workdir)
+    windows: dict[str, list[tuple[int, int]]] = {"off": [], "on": []}
+    opened: list[dict] = []
+    try:
+        wait_in_log(plant.log, r"plant: t=1 s", plant)  # the loop is running
+        with sync_playwright() as playwright:
+            for index, phase in enumerate(PHASES):
+                if phase == "on":
+                    opened.append(on_phase(playwright, dashboard_argv(port), phase_s,
+                                           workdir / f"dashboard-{index}.log"))
+                    windows["on"].append(opened[-1].pop("window_ns"))
+                else:
+                    started = time.monotonic_ns()
+                    time.sleep(phase_s)  # the measurement window: nothing else runs
+                    windows["off"].append((started, time.monotonic_ns()))
+        done_plant, done_ecu = finish_all([plant, ecu], 120 + 20 * len(PHASES) * phase_s)
+    finally:
+        plant.kill()
+        ecu.kill()
+    if done_plant.returncode or done_ecu.returncode:
+        return {"error": (done_plant.output + done_ecu.output).strip().splitlines()[-3:]}
+    return {"phase_s": phase_s, "phases": list(PHASES),
+            **_lateness(json.loads(samples_file.read_text(encoding="utf-8")), windows),
+            "open": _mean(opened)}
+
+
+def _lateness(samples: dict, windows: dict[str, list[tuple[int, int]]]) -> dict:
+    """The plant's lateness per condition, by the phase each step's deadline fell in."""
+    t0, period = samples["t0_ns"], samples["period_ns"]
+    split: dict[str, list[int]] = {name: [] for name in windows}
+    for i, lateness in enumerate(samples["lateness_ns"]):
+        due = t0 + i * period
+        for name, spans in windows.items():
+            if any(start <= due < end for start, end in spans):
+                split[name].append(lateness)
+    out = {f"plant_lateness_{name}": summarise_ns(values, period)
+           for name, values in split.items()}
+    out["p99_on_over_off"] = ratio(out["plant_lateness_on"]["p99_us"],
+                                   out["plant_lateness_off"]["p99_us"])
+    return out
+
+
+def _mean(phases: list[dict]) -> dict:
+    """Each figure averaged over the "on" phases (maxima: the larger)."""
+    keys = phases[0].keys() if phases else ()
+    return {k: (max if k.endswith("max_ms") else _avg)([p[k] for p in phases]) for k in keys}
+
+
+def _avg(values: list) -> float | None:
+    numbers = [v for v in values if v is not None]
+    return sum(numbers) / len(numbers) if numbers else None
