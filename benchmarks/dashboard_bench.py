@@ -19,7 +19,7 @@ import time
 import urllib.request
 from pathlib import Path
 
-from benchmarks import browser
+from benchmarks import browser, machine
 from benchmarks.hil import bus_flags
 from benchmarks.procs import Child, finish_all, module_argv
 from benchmarks.stats import percentile, ratio, summarise_ns
@@ -167,7 +167,8 @@ def run(phase_s: float, workdir: Path) -> dict:
         ecu.kill()
     if done_plant.returncode or done_ecu.returncode:
         return {"error": (done_plant.output + done_ecu.output).strip().splitlines()[-3:]}
-    return {"phase_s": phase_s, "phases": list(PHASES),
+    return {"phase_s": phase_s, "phases": list(PHASES), "each_open": opened,
+            "load_end": machine.load_average(),
             **_lateness(json.loads(samples_file.read_text(encoding="utf-8")), windows),
             "open": _mean(opened)}
 
@@ -191,7 +192,12 @@ def _lateness(samples: dict, windows: dict[str, list[tuple[int, int]]]) -> dict:
 def _mean(phases: list[dict]) -> dict:
     """Each figure averaged over the "on" phases (maxima: the larger)."""
     keys = phases[0].keys() if phases else ()
-    return {k: (max if k.endswith("max_ms") else _avg)([p[k] for p in phases]) for k in keys}
+    return {k: (_max if k.endswith("max_ms") else _avg)([p[k] for p in phases]) for k in keys}
+
+
+def _max(values: list) -> float | None:
+    numbers = [v for v in values if v is not None]
+    return max(numbers) if numbers else None
 
 
 def _avg(values: list) -> float | None:

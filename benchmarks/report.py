@@ -107,10 +107,35 @@ def _bus_and_memory(bus: dict, mem: dict) -> list[str]:
     return [*lines, ""]
 
 
+def _dashboard(d: dict) -> list[str]:
+    lines = ["### 7. Dashboard beside a realtime run (case III; off, on, off, on in one run)", ""]
+    if "open" not in d:
+        return [*lines, f"not measured: {d.get('skipped') or d.get('error')}", ""]
+    o = d["open"]
+    lines += ["| plant loop lateness | steps | p50 us | p99 us | p99.9 us | max us | overruns |",
+              "|---|---|---|---|---|---|---|"]
+    for name in ("off", "on"):
+        lat = d[f"plant_lateness_{name}"]
+        lines.append(f"| dashboard {name} | {lat['n']} | {_f(lat['p50_us'])} | "
+                     f"{_f(lat['p99_us'])} | {_f(lat['p99.9_us'])} | {_f(lat['max_us'])} | "
+                     f"{lat['overruns']} |")
+    lines += ["", f"Phases of {_f(d['phase_s'])} s; p99 on / off {_f(d['p99_on_over_off'])}; "
+              f"load average at the end {d.get('load_end')}.", "",
+              "| while open | dashboard CPU | Chromium CPU | updates/s | frame to screen p50 / "
+              "p99 / max ms | page KiB | bus frames/s |", "|---|---|---|---|---|---|---|",
+              f"| mean of the on phases | {_f(o['dashboard_cpu_pct'])} % | "
+              f"{_f(o['chromium_cpu_pct'])} % | {_f(o['updates_per_s'])} | "
+              f"{_f(o['latency_p50_ms'])} / {_f(o['latency_p99_ms'])} / "
+              f"{_f(o['latency_max_ms'])} | {_f(o['page_kib'])} | "
+              f"{_f(o['bus_frames_per_s'], 4)} |", ""]
+    return lines
+
+
 def render(result: dict[str, Any]) -> str:
     lines = ["## Benchmarks", "", *_machine(result["machine"]),
              *_lateness(result["loop_lateness"]),
              *_realtime(result["realtime"], result["bus_load"]),
              *_speed(result["speed"], result["lockstep"], result["sweep"]),
-             *_codec(result["codec"]), *_bus_and_memory(result["bus_load"], result["memory"])]
+             *_codec(result["codec"]), *_bus_and_memory(result["bus_load"], result["memory"]),
+             *_dashboard(result.get("dashboard", {}))]
     return "\n".join(lines)

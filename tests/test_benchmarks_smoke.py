@@ -74,3 +74,15 @@ def test_memory_of_each_node(bench: dict) -> None:
     memory = bench["memory"]
     for node in ("plant node (lockstep)", "ecu node (lockstep)"):
         assert memory[node] > 0
+
+
+def test_dashboard_section_has_both_conditions_or_says_why_not(bench: dict) -> None:
+    dashboard = bench["dashboard"]
+    if "skipped" in dashboard:  # no Chromium or Playwright on this machine
+        assert "install" in dashboard["skipped"]
+        return
+    for name in ("off", "on"):
+        assert dashboard[f"plant_lateness_{name}"]["n"] > 0
+    opened = dashboard["open"]
+    assert all(_number(opened[k]) for k in ("dashboard_cpu_pct", "chromium_cpu_pct",
+                                            "updates_per_s", "page_kib"))

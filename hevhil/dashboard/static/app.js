@@ -9,7 +9,7 @@ const BAND_COLORS = {  // by value of the DBC's value tables
   DriveMode: ["#bcd7f0", "#ffd27f", "#f4a6a6", "#c9a6e8", "#a6e0d0", "#6cb96a", "#e34a4a", "#999"],
   ClutchState: ["#dddddd", "#ffb347", "#4f9a4c"],
 };
-let config = null, plots = [], windowS = 20;
+let config = null, plots = [], windowS = 20, redrawPending = false;
 
 // ---- plots ------------------------------------------------------------------------------
 function line(label, column, color, extra = {}) {
@@ -61,7 +61,7 @@ function makePlot(el, series, opts = {}) {
   const width = Math.min(780, window.innerWidth - 380);
   const u = new uPlot({
     width, height: opts.height || 150, cursor: { sync: { key: "hevhil" } },
-    legend: { show: opts.legend !== false },
+    legend: { show: opts.legend !== false, live: false },  // no DOM work on every redraw
     scales: { x: { time: false }, ...(opts.scales || {}) },
     axes: [{ label: "t (s)", size: 30 }, ...(opts.axes || [{}])],
     series: [{ label: "t" }, ...series],
@@ -248,7 +248,10 @@ function connect() {
       return;
     }
     appendRows(message.rows, message.clear);
-    redraw();
+    if (!redrawPending) {  // one redraw per animation frame, however many updates came
+      redrawPending = true;
+      requestAnimationFrame(() => { redrawPending = false; redraw(); });
+    }
     show(message);
     dashboard.updates++;
     // frame to screen: the newest frame's receive time to the next paint of this update
