@@ -1,4 +1,5 @@
-# One image for both HIL nodes (plant_node, ecu_node) and the hevhil console.
+# One image for both HIL nodes (plant_node, ecu_node), the hevhil console and the
+# dashboard (the `dashboard` extra is installed).
 #
 #   docker build -t hevhil .                                  # online: python:3.12-slim + PyPI
 #   docker build -t hevhil --build-arg BASE_IMAGE=hevhil-base:bookworm \
@@ -19,7 +20,7 @@ COPY . /src
 RUN set -eu; \
     if [ -n "$WHEELS" ]; then offline="--no-index --find-links /src/$WHEELS"; else offline=""; fi; \
     /opt/venv/bin/pip wheel --no-cache-dir --no-deps $offline -w /dist /src; \
-    /opt/venv/bin/pip install --no-cache-dir $offline /dist/hevhil-*.whl; \
+    /opt/venv/bin/pip install --no-cache-dir $offline "$(ls /dist/hevhil-*.whl)[dashboard]"; \
     /opt/venv/bin/pip check
 
 FROM ${BASE_IMAGE}

@@ -5,6 +5,7 @@
 #   docker compose up --build
 #   HEVHIL_CASE=I HEVHIL_DURATION=20 docker compose up --abort-on-container-failure
 #   docker compose --profile monitor up    # plus the live console; Ctrl-C ends it
+#   docker compose --profile dashboard up  # plus the dashboard on http://127.0.0.1:8050/
 #
 # --abort-on-container-failure stops the other node when one fails. Avoid
 # --abort-on-container-exit: the node that ends a few ms later would be stopped
@@ -72,3 +73,15 @@ services:
     environment:
       <<: *node-env
     command: ["sh", "-c", "exec hevhil monitor $$HEVHIL_BUS"]
+
+  dashboard:
+    <<: *node
+    profiles: [dashboard]
+    pull_policy: never
+    environment:
+      <<: *node-env
+    # Published on the host's loopback only. Inside the container it must listen on
+    # 0.0.0.0 (the published port arrives on the container's eth0), which the
+    # dashboard says in a one-line warning; nothing but the host's 127.0.0.1 reaches it.
+    ports: ["127.0.0.1:${HEVHIL_DASHBOARD_PORT:-8050}:8050"]
+    command: ["sh", "-c", "exec hevhil dashboard $$HEVHIL_BUS --host 0.0.0.0 --port 8050"]

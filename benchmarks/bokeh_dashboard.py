@@ -27,7 +27,7 @@ from bokeh.server.server import Server
 from hevhil.bus import add_bus_arguments, open_bus
 from hevhil.dashboard.live import LiveState
 from hevhil.dashboard.server import UPDATE_HZ, Listener
-from hevhil.dashboard.timeline import COLUMNS, HISTORY_S, ROW_STEPS, CONTROL_S
+from hevhil.dashboard.timeline import COLUMNS, CONTROL_S, HISTORY_S, ROW_STEPS
 from hevhil.dbc import load_dbc
 
 PLOTS = (("EngineSpeed", "MotorSpeed", "EngineSpeedTarget"),

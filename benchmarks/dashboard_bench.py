@@ -182,10 +182,10 @@ def _lateness(samples: dict, windows: dict[str, list[tuple[int, int]]]) -> dict:
         for name, spans in windows.items():
             if any(start <= due < end for start, end in spans):
                 split[name].append(lateness)
-    out = {f"plant_lateness_{name}": summarise_ns(values, period)
-           for name, values in split.items()}
-    out["p99_on_over_off"] = ratio(out["plant_lateness_on"]["p99_us"],
-                                   out["plant_lateness_off"]["p99_us"])
+    out: dict[str, object] = {f"plant_lateness_{name}": summarise_ns(values, period)
+                              for name, values in split.items()}
+    on, off = summarise_ns(split["on"]), summarise_ns(split["off"])
+    out["p99_on_over_off"] = ratio(on["p99_us"], off["p99_us"])
     return out
 
 

@@ -134,7 +134,8 @@ class LiveState:
         status = ("none" if age is None else "stale" if age > state.timeout_ns else
                   "ok" if valid else "recovering")
         return {"name": name, "id": f"0x{self.dbc.message(name).frame_id:03X}",
-                "frames": self.counts[name], "rate_hz": _rate(self._arrivals[name], now_ns, self._windows[name]),
+                "frames": self.counts[name],
+                "rate_hz": _rate(self._arrivals[name], now_ns, self._windows[name]),
                 "dbc_hz": 1e9 / state.cycle_ns, "age_ms": None if age is None else age / 1e6,
                 "status": status,
                 "errors": {"counter": c["lost"] + c["repeated"] + c["wrong_sequence"],

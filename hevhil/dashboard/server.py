@@ -75,7 +75,7 @@ class Dashboard:
     def page_config(self) -> dict:
         dbc = self.state.dbc
         bands = {signal: {int(k): str(v) for k, v in
-                          dbc.message(message).get_signal_by_name(signal).choices.items()}
+                          (dbc.message(message).get_signal_by_name(signal).choices or {}).items()}
                  for message, signal in (("ECU_Command", "DriveMode"),
                                          ("PLANT_Speeds", "ClutchState"))}
         return {"columns": COLUMNS, "history_s": HISTORY_S, "update_hz": UPDATE_HZ,

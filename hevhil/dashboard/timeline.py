@@ -7,9 +7,9 @@ runs alike, and a derivative is taken over simulated seconds, not over however f
 run happens to play.
 
 One row per ROW_STEPS control steps (10 ms of simulated time: 3,000 rows for a 30 s window),
-taken at the first PLANT_Speeds frame of each 10 ms with the latest value of every column. Jerk is worked out on
-every control step and the row keeps the largest |jerk| of its 10 ms, sign included, so a
-spike shorter than a row is not decimated away.
+taken at the first PLANT_Speeds frame of each 10 ms with the latest value of every column.
+Jerk is worked out on every control step and the row keeps the largest |jerk| of its 10 ms,
+sign included, so a spike shorter than a row is not decimated away.
 
 Jerk: VehicleAccel (0.02 m/s^2 per bit) differentiated over one 2 ms step would be quantisation
 noise of 10 m/s^3 per bit, the comfort limit itself. It goes through the 10 Hz Butterworth of
@@ -79,7 +79,8 @@ class Timeline:
     `run` every new time base, so a client asks for what it has not seen yet."""
 
     def __init__(self, drive_cycle: Sequence[Sequence[float]] | None = None) -> None:
-        self.drive_cycle = [tuple(p) for p in drive_cycle] if drive_cycle else None
+        self.drive_cycle = [(float(t), float(v)) for t, v in drive_cycle] if drive_cycle \
+            else None
         self.rows: deque[list[float | None]] = deque(
             maxlen=round(HISTORY_S / (ROW_STEPS * CONTROL_S)))
         self.seq = 0

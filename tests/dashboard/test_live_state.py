@@ -103,7 +103,8 @@ def test_rows_are_decimated_on_the_runs_own_time_with_the_drive_cycle_as_target(
     assert clear and len(rows) == 4000 // ROW_STEPS
     t = [row[0] for row in rows]
     assert t[0] == 0.0 and t[-1] == pytest.approx((4000 - ROW_STEPS) * CONTROL_S)
-    assert all(b - a == pytest.approx(ROW_STEPS * CONTROL_S) for a, b in zip(t, t[1:]))
+    steps = [b - a for a, b in zip(t, t[1:], strict=False)]
+    assert steps == pytest.approx([ROW_STEPS * CONTROL_S] * len(steps))
     row = dict(zip(COLUMNS, rows[-1], strict=True))
     assert row["EngineSpeed"] == 800.0 and row["MotorSpeed"] == 1170.0
     assert row["ClutchForceReq"] == 4000 and row["DriveMode"] == 3

@@ -163,3 +163,35 @@ def test_compose_up_runs_case_iii(image: str, compose_env: dict[str, str], tmp_p
         assert ids & set(sent_by[peer].values()), f"no {peer} frame in {name}.log"
     plant = json.loads((runs / "plant_node.json").read_text())
     assert plant["simulated_s"] == pytest.approx(DURATION_S), "the plant ended early"
+
+
+@needs_engine
+def test_compose_dashboard_profile_is_published_on_the_hosts_loopback(
+        image: str, compose_env: dict[str, str]) -> None:
+    import socket
+    import time
+    import urllib.request
+
+    with socket.socket() as probe:  # a free TCP port on the host for the published page
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    env = dict(compose_env, HEVHIL_DASHBOARD_PORT=str(port),
+               HEVHIL_PORT=str(40000 + uuid.uuid4().int % 20000))
+    try:
+        up = _compose(env, "--profile", "dashboard", "up", "--no-build", "-d", "dashboard",
+                      timeout=RUN_TIMEOUT_S)
+        assert up.returncode == 0, up.stderr
+        deadline, view = time.monotonic() + 60, None
+        while view is None and time.monotonic() < deadline:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/view", timeout=5) as r:
+                    view = json.loads(r.read())
+            except OSError:
+                time.sleep(0.5)  # polling a container that is still starting
+        assert view is not None, "the dashboard never answered on the host's loopback"
+        assert "interface=eth0" in view["bus"]
+        logs = _compose(env, "--profile", "dashboard", "logs", "dashboard", timeout=60).stdout
+        assert "warning: serving on 0.0.0.0:8050" in logs
+    finally:
+        _compose(env, "--profile", "dashboard", "down", "--volumes", "--remove-orphans",
+                 timeout=120)
