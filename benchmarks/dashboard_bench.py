@@ -26,7 +26,7 @@ from benchmarks.stats import percentile, ratio, summarise_ns
 from hevhil.bus import free_udp_port
 
 PHASES = ("off", "on", "off", "on")
-OVERHEAD_S = 12.0  # per run: the dashboard's and Chromium's start-up in each "on" phase
+MARGIN_S = 120.0  # the run outlasts the phases and their start-ups; it is stopped after them
 WAIT_S = 60.0
 TICK_S = os.sysconf("SC_CLK_TCK")
 
@@ -146,7 +146,7 @@ def run(phase_s: float, workdir: Path) -> dict:
     from playwright.sync_api import sync_playwright
 
     port = free_udp_port()
-    plant, ecu, samples_file = realtime_pair(port, len(PHASES) * phase_s + OVERHEAD_S, workdir)
+    plant, ecu, samples_file = realtime_pair(port, len(PHASES) * phase_s + MARGIN_S, workdir)
     windows: dict[str, list[tuple[int, int]]] = {"off": [], "on": []}
     opened: list[dict] = []
     try:
@@ -161,12 +161,15 @@ def run(phase_s: float, workdir: Path) -> dict:
                     started = time.monotonic_ns()
                     time.sleep(phase_s)  # the measurement window: nothing else runs
                     windows["off"].append((started, time.monotonic_ns()))
-        done_plant, done_ecu = finish_all([plant, ecu], 120 + 20 * len(PHASES) * phase_s)
+        alive = plant.poll() is None  # the run must have outlasted the phases
+        plant.proc.terminate()  # SIGTERM: the probe writes its samples as it stops
+        ecu.proc.terminate()
+        done_plant, _ = finish_all([plant, ecu], 60)
     finally:
         plant.kill()
         ecu.kill()
-    if done_plant.returncode or done_ecu.returncode:
-        return {"error": (done_plant.output + done_ecu.output).strip().splitlines()[-3:]}
+    if not alive:
+        return {"error": done_plant.output.strip().splitlines()[-3:]}
     return {"phase_s": phase_s, "phases": list(PHASES), "each_open": opened,
             "load_end": machine.load_average(),
             **_lateness(json.loads(samples_file.read_text(encoding="utf-8")), windows),

@@ -26,7 +26,14 @@ import can
 from benchmarks.busload_bench import frame_bits
 from benchmarks.procs import peak_rss_mib
 from benchmarks.stats import summarise_ns
-from hevhil.nodes import duration_s, main_guard, node_parser, start, write_summary
+from hevhil.nodes import (
+    PLANT_PERIOD_NS,
+    duration_s,
+    main_guard,
+    node_parser,
+    start,
+    write_summary,
+)
 from hevhil.simulate import STEPS_PER_CONTROL
 from plant_node.node import NODE, PlantNode
 
@@ -60,8 +67,11 @@ class ProbedPlant(PlantNode):
         self.used_ns: list[int] = []
         self.rx_frames, self.rx_bits = 0, 0
         self.rx_kinds: Counter = Counter()
+        self.first_step_ns: int | None = None  # when step 0 started
 
     def _receive_pending(self, now_ns: int) -> None:
+        if self.first_step_ns is None:
+            self.first_step_ns = now_ns
         for arrived, msg in self.io.inbox.drain():
             values = self.rx.decode(msg, now_ns)
             self.rx_frames += 1
@@ -72,6 +82,13 @@ class ProbedPlant(PlantNode):
             if sent is not None:
                 self.arrived_ns.append(arrived - sent)
                 self.used_ns.append(now_ns - sent)
+
+    def samples(self) -> dict:
+        """Each step's lateness and the loop's origin: step i was due at t0 + i ms."""
+        lateness = list(self.timing.samples) if hasattr(self, "timing") else []
+        t0 = None if self.first_step_ns is None or not lateness else \
+            self.first_step_ns - lateness[0]
+        return {"t0_ns": t0, "period_ns": PLANT_PERIOD_NS, "lateness_ns": lateness}
 
     def probe(self) -> dict:
         wall = self.wall_s or math.nan
@@ -101,16 +118,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         n_control = round(duration_s(args, started.config) / (0.001 * STEPS_PER_CONTROL))
         try:
             node.run_realtime(n_control)
-            ended_ns = time.monotonic_ns()
         finally:
             started.close()
             write_summary(args.summary, node.summary(args.clock, args.case))
+            if args.samples_out is not None:  # also when stopped by SIGTERM
+                args.samples_out.write_text(json.dumps(node.samples()), encoding="utf-8")
         args.probe_out.write_text(json.dumps(node.probe()), encoding="utf-8")
-        if args.samples_out is not None:  # step i was due at t0 + i ms
-            t0_ns = ended_ns - round(node.wall_s * 1e9)
-            args.samples_out.write_text(json.dumps(
-                {"t0_ns": t0_ns, "period_ns": node.timing.period_ns,
-                 "lateness_ns": list(node.timing.samples)}), encoding="utf-8")
         return 0
 
     return main_guard("plant", body, parser, argv)

@@ -20,6 +20,7 @@ import pytest
 
 from benchmarks import browser
 from hevhil.bus import free_udp_port
+from hevhil.dashboard import deepen_receive_buffer
 from hevhil.dbc import load_dbc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -62,6 +63,7 @@ class Frames:
         self.db = cantools.database.load_file(str(load_dbc().path))
         self.speeds: list[float] = []
         self._bus = default_bus(port)
+        deepen_receive_buffer(self._bus)  # as the dashboard's: the test must not lose frames
         self._done = threading.Event()
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
@@ -117,13 +119,15 @@ def test_a_case_iii_run_is_seen_live_and_matches_the_bus(page, tmp_path) -> None
                 updates = page.evaluate("window.dashboard.updates")
                 page.wait_for_function(SLIP_SEEN, timeout=WAIT_MS, polling="raf")
                 data = page.evaluate("window.dashboard.data")
-                # as it happens: the page had the lock-up before the run reached its end
-                assert data["t"][-1] < CASE_III_S - 1 and run.poll() is None
+                # as it happens: the page had the lock-up before the run's end reached it
+                assert data["t"][-1] < CASE_III_S - 1
                 page.select_option("#window", "10")  # the last 10 s: the slip in the middle
                 shot = tmp_path / "dashboard.png"
                 page.screenshot(path=str(shot), full_page=True)
                 assert page.evaluate("window.dashboard.updates") > updates  # plots moved on
                 assert run.wait(timeout=300) == 0
+            page.wait_for_function(  # and the rest of the run came after it, live
+                f"window.dashboard.data.t.at(-1) > {data['t'][-1] + 1}", timeout=WAIT_MS)
             assert_engagement(data)
             last = frames.speeds[-1]
             page.wait_for_function(  # after the run, the page settles on the last frame

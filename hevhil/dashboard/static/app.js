@@ -9,7 +9,9 @@ const BAND_COLORS = {  // by value of the DBC's value tables
   DriveMode: ["#bcd7f0", "#ffd27f", "#f4a6a6", "#c9a6e8", "#a6e0d0", "#6cb96a", "#e34a4a", "#999"],
   ClutchState: ["#dddddd", "#ffb347", "#4f9a4c"],
 };
-let config = null, plots = [], windowS = 20, redrawPending = false;
+const PLOT_HZ = 10, TABLE_HZ = 5;
+let config = null, plots = [], windowS = 20, redrawPending = false, lastPlot = 0, lastTables = 0;
+let newestRows = null;
 
 // ---- plots ------------------------------------------------------------------------------
 function line(label, column, color, extra = {}) {
@@ -137,7 +139,7 @@ function fillRows(tbody, rows) {  // rows: arrays of [text, className]; rebuilt 
   rows.forEach((r, i) => r.forEach(([text, cls], j) => {
     const cell = tbody.rows[i].cells[j];
     if (cell.textContent !== String(text)) cell.textContent = text;
-    cell.className = cls || "";
+    if (cell.className !== (cls || "")) cell.className = cls || "";  // no restyle when unchanged
   }));
 }
 
@@ -203,17 +205,22 @@ function show(view) {
   showMessages(view.messages);
   showNodes(view.nodes);
   showEvents(view.events);
-  showSignals(view.signals);
 }
 
 // ---- control (--control only) ----------------------------------------------------------
 const token = () => new URLSearchParams(location.search).get("token") || $("token").value;
 
 async function api(path, body) {
-  const response = await fetch(path, {
-    method: body ? "POST" : "GET", headers: { Authorization: `token ${token()}`,
-      "Content-Type": "application/json" }, body: body ? JSON.stringify(body) : undefined });
-  const answer = await response.json();
+  let response, answer;
+  try {
+    response = await fetch(path, {
+      method: body ? "POST" : "GET", headers: { Authorization: `token ${token()}`,
+        "Content-Type": "application/json" }, body: body ? JSON.stringify(body) : undefined });
+    answer = await response.json();
+  } catch (error) {
+    $("run-state").textContent = `the dashboard did not answer (${error.message})`;
+    return {};
+  }
   $("run-state").textContent = response.ok ? (answer.running ? "running" : "not running")
     : `${response.status}: ${answer.error}`;
   if (response.ok) $("run-output").textContent = answer.output.join("\n");
@@ -248,20 +255,32 @@ function connect() {
       return;
     }
     appendRows(message.rows, message.clear);
-    if (!redrawPending) {  // one redraw per animation frame, however many updates came
+    if (message.rows.length) newestRows = message.newest_frame_s;
+    // Plots at most PLOT_HZ and the tables at TABLE_HZ (each redraw costs the browser CPU on
+    // the nodes' cores); the signal values follow every update.
+    const now = performance.now();
+    if (!redrawPending && now - lastPlot >= 1000 / PLOT_HZ) {
       redrawPending = true;
-      requestAnimationFrame(() => { redrawPending = false; redraw(); });
+      lastPlot = now;
+      requestAnimationFrame(() => {
+        redrawPending = false;
+        redraw();
+        // frame to screen: the newest frame's receive time to the animation frame after the
+        // one that painted it into the plots
+        const newest = newestRows;  // of the frames the redrawn rows came from
+        newestRows = null;
+        if (newest !== null) requestAnimationFrame(() => {
+          dashboard.latency.push(Date.now() / 1000 - newest);
+          if (dashboard.latency.length > 5000) dashboard.latency.shift();
+        });
+      });
     }
-    show(message);
+    if (now - lastTables >= 1000 / TABLE_HZ) {
+      lastTables = now;
+      show(message);
+    }
+    showSignals(message.signals);
     dashboard.updates++;
-    // frame to screen: the newest frame's receive time to the next paint of this update
-    // (two animation frames: the second starts once the first, with this update, is painted)
-    if (message.rows.length) {
-      requestAnimationFrame(() => requestAnimationFrame(() => {
-        dashboard.latency.push(Date.now() / 1000 - message.newest_frame_s);
-        if (dashboard.latency.length > 5000) dashboard.latency.shift();
-      }));
-    }
   };
   ws.onclose = () => {
     $("silent").hidden = false;
