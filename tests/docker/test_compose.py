@@ -167,7 +167,7 @@ def test_compose_up_runs_case_iii(image: str, compose_env: dict[str, str], tmp_p
 
 @needs_engine
 def test_compose_dashboard_profile_is_published_on_the_hosts_loopback(
-        image: str, compose_env: dict[str, str]) -> None:
+        image: str, compose_env: dict[str, str], tmp_path: Path) -> None:
     import socket
     import time
     import urllib.request
@@ -175,7 +175,7 @@ def test_compose_dashboard_profile_is_published_on_the_hosts_loopback(
     with socket.socket() as probe:  # a free TCP port on the host for the published page
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
-    env = dict(compose_env, HEVHIL_DASHBOARD_PORT=str(port),
+    env = dict(compose_env, HEVHIL_DASHBOARD_PORT=str(port), HEVHIL_RUNS=str(tmp_path),
                HEVHIL_PORT=str(40000 + uuid.uuid4().int % 20000))
     try:
         up = _compose(env, "--profile", "dashboard", "up", "--no-build", "-d", "dashboard",
