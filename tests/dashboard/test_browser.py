@@ -1,8 +1,9 @@
 """The dashboard in a real browser (Debian's Chromium driven by Playwright) while real lockstep
 runs play on a bus port of the test's own: the page loads and says why it is silent, its plots
 and `data-signal` values follow the frames the test itself receives, a case III run shows the
-driven-plate dip and the engine pulling up as it happens, and --control works from the page
-with the token and refuses without it.
+engine pulling up to the driven plate as it happens (and the driven plate's speed through the
+slip as the bus carried it), and --control works from the page with the token and refuses
+without it.
 
 Set HEVHIL_DASHBOARD_SCREENSHOT=FILE to keep the case III screenshot (docs/figures has one).
 """
@@ -62,6 +63,7 @@ class Frames:
     def __init__(self, port: int) -> None:
         self.db = cantools.database.load_file(str(load_dbc().path))
         self.speeds: list[float] = []
+        self.motor: list[float] = []
         self._bus = default_bus(port)
         deepen_receive_buffer(self._bus)  # as the dashboard's: the test must not lose frames
         self._done = threading.Event()
@@ -73,7 +75,9 @@ class Frames:
         while not self._done.is_set():
             msg = self._bus.recv(0.1)
             if msg is not None and msg.arbitration_id == frame_id:
-                self.speeds.append(self.db.decode_message(frame_id, msg.data)["VehicleSpeed"])
+                values = self.db.decode_message(frame_id, msg.data)
+                self.speeds.append(values["VehicleSpeed"])
+                self.motor.append(values["MotorSpeed"])
 
     def close(self) -> None:
         self._done.set()
@@ -137,13 +141,17 @@ def test_a_case_iii_run_is_seen_live_and_matches_the_bus(page, tmp_path) -> None
     finally:
         frames.close()
     assert_tracks(shown, frames.speeds, step=0.05)
+    slip = slice(data["ClutchState"].index(1), None)  # the driven plate through the slip
+    assert_tracks([str(v) for v in data["MotorSpeed"][slip]], frames.motor, step=0.25)
     assert shot.stat().st_size > 10_000
     if os.environ.get("HEVHIL_DASHBOARD_SCREENSHOT"):
         shutil.copy(shot, os.environ["HEVHIL_DASHBOARD_SCREENSHOT"])
 
 
 def assert_engagement(data: dict) -> None:
-    """The driven-plate dip and the engine pulling up, from the page's own plotted rows."""
+    """The engine pulling up to the driven plate, from the page's own plotted rows (how far the
+    driven plate dips is the controller's business: `assert_tracks` checks the page shows its
+    speed through the slip as the bus carried it)."""
     state = data["ClutchState"]
     first_slip = state.index(1)
     locked = state.index(2, first_slip)
@@ -151,9 +159,10 @@ def assert_engagement(data: dict) -> None:
     slip = range(first_slip, locked)
     assert len(slip) >= 5, "the slip spans several plotted rows"
     assert engine[first_slip] < motor[first_slip] - 200  # the engine starts well below
-    assert max(engine[i] for i in slip) > engine[first_slip] + 300  # and pulls up
-    assert abs(engine[locked] - motor[locked]) <= 1.0  # to meet the motor at the lock
-    assert min(motor[i] for i in slip) < motor[first_slip] - 0.5  # the driven plate dips
+    slip_speed = [motor[i] - engine[i] for i in slip]
+    assert all(b < a for a, b in zip(slip_speed, slip_speed[1:], strict=False)), \
+        "the engine closes on the driven plate row after row"
+    assert abs(engine[locked] - motor[locked]) <= 1.0  # and meets it at the lock
 
 
 def assert_tracks(shown: list[str], bus: list[float], step: float) -> None:
