@@ -47,8 +47,9 @@ def add_dashboard_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--control", action="store_true",
                         help="also start and stop runs from the page (asks for the token "
                              "printed at start)")
-    parser.add_argument("--faults", type=Path, default=FAULTS_FOLDER, metavar="DIR",
-                        help="--control: folder of fault plans offered (default: %(default)s)")
+    parser.add_argument("--faults", type=Path, metavar="DIR",
+                        help=f"--control: folder of fault plans offered (default: {FAULTS_FOLDER}"
+                             ", where there is one)")
 
 
 def missing_extra() -> str | None:
@@ -102,6 +103,8 @@ def run_dashboard(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
         raise ConfigError(f"--port: expected 0..65535, got {args.port}")
     loopback = check_host(args.host)
+    if args.faults is not None and not args.faults.is_dir():
+        raise ConfigError(f"--faults: {args.faults}: no such folder")
     dbc = load_dbc(args.dbc)
     config = load_config(args.config)
     from hevhil.dashboard import server  # the extra is installed: now import it
@@ -121,7 +124,7 @@ def run_dashboard(args: argparse.Namespace) -> int:
     lock = threading.Lock()
     dash = server.Dashboard(state, lock)
     if args.control:
-        dash.control = RunControl(flags, bus_plans(args.faults, dbc), dbc.path)
+        dash.control = RunControl(flags, bus_plans(args.faults or FAULTS_FOLDER, dbc), dbc.path)
         dash.token = new_token()
     notifier = can.Notifier(bus, [server.Listener(state, lock)], timeout=0.1)
     port = sock.getsockname()[1]

@@ -129,6 +129,7 @@ class RunControl:
     def status(self) -> dict[str, object]:
         codes = [p.poll() for p in self.procs]
         return {"running": self.running(), "asked": self.asked, "exit": codes,
+                "pids": [p.pid for p in self.procs],
                 "output": list(self.output), "plans": sorted(self.plans),
                 "cases": list(CASES), "clocks": list(CLOCKS)}
 

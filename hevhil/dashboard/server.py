@@ -8,7 +8,8 @@
 - With `--control`, `/api/control` (status), `/api/run` and `/api/stop` (POST) need the token.
 
 Starlette + websockets + uPlot was chosen over a Bokeh server by measurement (README,
-"Dashboard"): the same frames cost less CPU and a page a twentieth of the weight.
+"Dashboard in the browser"): it kept up with 20 updates a second where Bokeh fell behind, for
+less CPU, with a page a fiftieth of the weight.
 """
 
 from __future__ import annotations

@@ -85,6 +85,8 @@ def test_a_missing_extra_is_one_line_naming_it(monkeypatch, capsys) -> None:
 @pytest.mark.parametrize(("argv", "expected"), [
     (["--host", "my-laptop"], "--host: expected an IP address"),
     (["--port", "70000"], "--port: expected 0..65535, got 70000"),
+    (["--control", "--faults", "/nonexistent"], "--faults: /nonexistent: no such folder"),
+    (["--dbc", "/nonexistent.dbc"], "/nonexistent.dbc: cannot read DBC"),
 ])
 def test_bad_flags_are_one_line(argv, expected, capsys) -> None:
     assert cli.main(["dashboard", *argv]) == 2
@@ -106,3 +108,23 @@ def test_another_host_only_when_asked_and_with_a_warning() -> None:
     with dashboard(free_udp_port(), "--host", "0.0.0.0") as (url, lines, _):
         assert any("warning: serving on 0.0.0.0:" in line for line in lines.seen)
         assert request(url + "api/view")[0] == 200
+
+
+def test_a_run_started_from_the_page_stops_with_the_dashboard() -> None:
+    with dashboard(free_udp_port(), "--control") as (url, lines, proc):
+        token, base = url.split("?token=")[1], url.split("?")[0]
+        status, answer = request(base + "api/run", {"case": "I", "clock": "lockstep",
+                                                    "duration": 600, "plan": "flood"},
+                                 token=token)
+        assert status == 200 and answer["running"] and len(answer["pids"]) == 2  # run + inject
+        proc.terminate()  # SIGTERM: the dashboard stops its runs on the way out
+        assert proc.wait(30) == 0
+    for pid in answer["pids"]:
+        assert not Path(f"/proc/{pid}").exists() or "Z" in _state(pid), f"{pid} outlived it"
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "Z"
