@@ -94,6 +94,7 @@ class Timeline:
         self.rows.clear()
         self.run += 1
         self.k: int | None = None
+        self._last_k: int | None = None  # the last k known, kept while not synchronised
         self._row_k: int | None = None
         self._jerk = JerkFilter()
         self._peak: float | None = None
@@ -131,11 +132,11 @@ class Timeline:
         if k is None:
             self.k = None  # not synchronised (yet): no time axis
             return
-        if self.k is not None and not 0 < k - self.k <= RESTART_STEPS:
+        if self._last_k is not None and not 0 < k - self._last_k <= RESTART_STEPS:
             clock = self.clock
-            self.reset()
-            self.clock = clock  # keep the count just corrected
-        self.k = k
+            self.reset()  # the count was corrected (a join under way) or a new run began
+            self.clock = clock
+        self.k = self._last_k = k
         self._steps.append((arrival_ns, k))
         while self._steps[0][0] < arrival_ns - PACE_WINDOW_NS:
             self._steps.popleft()

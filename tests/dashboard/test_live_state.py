@@ -156,3 +156,15 @@ def test_flags_and_state_changes_become_events(dbc) -> None:
     view = state.view(now_ns(200))
     assert view["nodes"]["plant"]["flags"] == ["CommandTimeout"]
     assert any("ECU commands timed out" in e["text"] for e in view["events"])
+
+
+def test_a_dashboard_that_joins_a_run_under_way_finds_the_runs_time(dbc) -> None:
+    """The first Step it sees is taken at face value; the heartbeat phase then corrects it."""
+    state = LiveState(dbc, int(T0_S * 1e9), "bus", "hint")
+    for k, msg in frames(dbc, 6000):
+        if k >= 3000:  # it starts listening 6 s into the run
+            msg.timestamp = T0_S + k * CONTROL_S
+            state.ingest(msg)
+    assert state.timeline.t == pytest.approx(5999 * CONTROL_S)
+    rows, _ = state.timeline.rows_since(-1, 0)
+    assert rows[0][0] >= 6.0  # the rows kept are on the corrected time base
