@@ -259,7 +259,8 @@ function connect() {
     // Plots at most PLOT_HZ and the tables at TABLE_HZ (each redraw costs the browser CPU on
     // the nodes' cores); the signal values follow every update.
     const now = performance.now();
-    if (!redrawPending && now - lastPlot >= 1000 / PLOT_HZ) {
+    // (three quarters of the period: updates come every 50 ms with some jitter)
+    if (!redrawPending && now - lastPlot >= 750 / PLOT_HZ) {
       redrawPending = true;
       lastPlot = now;
       requestAnimationFrame(() => {
@@ -275,7 +276,7 @@ function connect() {
         });
       });
     }
-    if (now - lastTables >= 1000 / TABLE_HZ) {
+    if (now - lastTables >= 750 / TABLE_HZ) {
       lastTables = now;
       show(message);
     }
