@@ -56,6 +56,7 @@ class LiveState:
         self.frames = 0
         self.bus_errors = 0
         self.last_ns: int | None = None
+        self._read_ns = start_ns  # the wall-clock time the newest frame was read
         self.newest_s = 0.0  # receive time of the newest frame (for the latency figure)
         self.events: deque[dict] = deque(maxlen=EVENTS)
         self.latest: dict[str, dict[str, float]] = {}
@@ -72,6 +73,7 @@ class LiveState:
         now_ns = int(msg.timestamp * 1e9) if msg.timestamp else fallback_ns
         if self.last_ns is None or now_ns - self.last_ns > SILENCE_NS:
             self._new_run(now_ns)
+        self._read_ns = fallback_ns or now_ns
         self.frames += 1
         self.last_ns, self.newest_s = now_ns, now_ns / 1e9
         _book(self._all, now_ns, WINDOW_NS)
@@ -97,12 +99,22 @@ class LiveState:
         for arrivals in self._arrivals.values():
             arrivals.clear()
 
+    def bus_now(self, now_ns: int) -> int:
+        """The bus time read up to: the newest frame's receive time plus how long the reader has
+        been idle since. A reader catching up on queued frames (a busy host) is not a silent
+        bus, so ages, timeouts and rates are taken at this time, not at the wall clock's."""
+        if self.last_ns is None:
+            return now_ns
+        return self.last_ns + max(0, now_ns - self._read_ns)
+
     def view(self, now_ns: int) -> dict:
         """The page's state now (JSON-friendly), rows excepted (`Timeline.rows_since`)."""
-        messages = [self._message(name, now_ns) for name in self.judge.messages]
+        bus_ns = self.bus_now(now_ns)
+        messages = [self._message(name, bus_ns) for name in self.judge.messages]
         silent_ns = now_ns - (self.last_ns if self.last_ns is not None else self.start_ns)
         silent = silent_ns > SILENCE_NS
-        return {"bus": self.bus, "frames": self.frames, "frames_per_s": _count(self._all, now_ns),
+        return {"bus": self.bus, "frames": self.frames, "frames_per_s": _count(self._all, bus_ns),
+                "reader_lag_ms": max(0, now_ns - bus_ns) / 1e6,
                 "newest_frame_s": self.newest_s, "t": self.timeline.t,
                 "pace": None if silent else self.timeline.pace(),
                 "ignored": dict(self.judge.ignored), "bus_errors": self.bus_errors,

@@ -168,3 +168,17 @@ def test_a_dashboard_that_joins_a_run_under_way_finds_the_runs_time(dbc) -> None
     assert state.timeline.t == pytest.approx(5999 * CONTROL_S)
     rows, _ = state.timeline.rows_since(-1, 0)
     assert rows[0][0] >= 6.0  # the rows kept are on the corrected time base
+
+
+def test_a_reader_catching_up_is_not_a_silent_bus(dbc) -> None:
+    """Frames read 50 ms after they arrived (a busy host): their ages and validity are taken
+    at the bus time read up to, so no timeout is declared for the reader's own lag."""
+    state = LiveState(dbc, int(T0_S * 1e9), "bus", "hint")
+    lag_ns = 50_000_000
+    for k, msg in frames(dbc, 500):
+        msg.timestamp = T0_S + k * CONTROL_S
+        state.ingest(msg, fallback_ns=int(msg.timestamp * 1e9) + lag_ns)  # read 50 ms late
+    view = state.view(now_ns(500) + lag_ns)
+    speeds = next(m for m in view["messages"] if m["name"] == "PLANT_Speeds")
+    assert speeds["status"] == "ok" and speeds["errors"]["timeout"] == 0
+    assert view["reader_lag_ms"] == pytest.approx(50.0, abs=2.1)

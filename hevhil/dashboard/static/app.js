@@ -197,7 +197,8 @@ function showSignals(signals) {
 function show(view) {
   dashboard.view = view;
   $("bus").textContent = `bus ${view.bus}`;
-  $("rate").textContent = `${view.frames} frames, ${view.frames_per_s.toFixed(0)} frames/s`;
+  $("rate").textContent = `${view.frames} frames, ${view.frames_per_s.toFixed(0)} frames/s` +
+    (view.reader_lag_ms > 20 ? `, read ${view.reader_lag_ms.toFixed(0)} ms behind the bus` : "");
   $("time").textContent = view.t === null ? "run time unknown" : `t = ${view.t.toFixed(2)} s` +
     (view.pace === null ? "" : `, playing at ${view.pace.toFixed(1)}x real time`);
   $("silent").hidden = !view.silent;
