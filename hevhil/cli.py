@@ -102,6 +102,7 @@ TOOLS = (
     ("report", "Table 5 beside the paper's, as Markdown/JSON, with the figures"),
     ("inject", "a third node putting a timed fault plan on the bus"),
     ("diag", "UDS tester: DTCs, live values, calibration writes, reset (the diag extra)"),
+    ("dashboard", "live dashboard in the browser: plots, message health, every signal"),
 )
 
 
