@@ -3,39 +3,62 @@
 The paper: "A Novel Coordinated Control Strategy for Parallel Hybrid Electric Vehicles during
 Clutch Slipping Process", Applied Sciences 2022, 12(16), 8317.
 
-The engagement runs from ``t1``, the first sample the clutch slips (first contact), to ``t2``,
-the first lock that holds for ``LOCK_HOLD_S`` (plates that touch and break away at once have not
-ended the slip). Eq. 26 names ``t1`` and ``t2`` "initial time and end time of the clutch
-slipping process"; a slip after ``t2`` (a re-slip after the lock) is not part of it.
+The slip runs from ``t1``, the first sample the clutch slips (first contact), to ``t2``, the
+lock: the first sample of the first LOCKED run that holds for ``LOCK_HOLD_S`` (plates that touch
+and break away at once have not ended the slip). The paper: "When the driving plate rotates
+synchronously with the driven plate, the vehicle enters into the hybrid driving mode", and Eq.
+26's ``t1`` and ``t2`` are the "initial time and end time of the clutch slipping process"; a
+slip after ``t2`` (a re-slip after the lock) is not part of it.
 
 - friction loss W_f (Eq. 26): the integral of ``T_c (w_e - w_m)`` from ``t1`` to ``t2`` [kJ];
-- max jerk (Eq. 25): the largest ``|da/dt|`` from ``t1`` to ``t2 + SETTLE_S`` [m/s^3]. The
-  vehicle acceleration is low-passed (2nd-order Butterworth, 10 Hz, run forward and backward so
-  it adds no lag) before a central difference: 10 Hz keeps the driveline's torsional modes
-  (1-3 Hz) and the lock-up shock that the occupants feel, and removes the engine's firing ripple
-  (tens of Hz) and the sample-to-sample quantisation noise a raw derivative would amplify;
-- max velocity error: the largest ``|v - v_target| / v_target`` over the same window [%].
+- max jerk (Eq. 25): the largest ``|da/dt|`` from ``t1`` to ``t2``, both included [m/s^3]. The
+  paper takes "the maximum vehicle jerk during the clutch slipping process", so the window is
+  the slip itself with no settling margin. The vehicle acceleration is low-passed (2nd-order
+  Butterworth, 10 Hz, run forward and backward so it adds no lag) before a central difference:
+  10 Hz keeps the driveline's torsional modes (1-3 Hz) and removes the engine's firing ripple
+  (tens of Hz) and the sample-to-sample quantisation noise a raw derivative would amplify. The
+  lock instant ``t2`` is the window's last sample; the filter being zero phase, what the lock
+  sets off within about 1 / (2 x 10 Hz) = 50 ms of it shows partly there. The lock-up shock's
+  full swing does not: the shaft is compliant, so the vehicle feels the lock through the locked
+  driveline's first torsional mode (1.4 Hz), whose first jerk peak comes a quarter period
+  (about 0.18 s) after the lock, and the ECU hands its motor over to the energy management once
+  it has confirmed the lock. Both come after the slipping process; they are reported apart, over
+  the ``AFTER_LOCK_S`` (0.5 s) after ``t2`` (``max_jerk_after_lock``);
+- max velocity error: the paper gives no formula ("Maximum Vehicle Velocity Error (%)", Table 5;
+  Eq. 25's ``v`` is "the vehicle velocity determined by the driving cycle"). Our choice: the
+  error the engagement adds, the largest ``|e(t) - e(t1)| / v_target(t)`` from ``t1`` to ``t2``
+  with ``e = v - v_target`` (``max_velocity_error_pct``). The error ``e(t1)`` the driver model
+  already had when the slip began is the same in every case (they share the code until then);
+  the absolute ``|e| / v_target`` over the same window is reported beside it
+  (``max_velocity_error_abs_pct``), and the engagement's own error over the 0.5 s after the
+  lock too (``max_velocity_error_after_lock_pct``).
 
-``SETTLE_S`` (0.5 s) is our choice. The paper takes its jerk "during the clutch slipping
-process"; the window adds what the lock itself sets off: the lock-up shock's first swing at the
-locked driveline's first torsional mode (1.4 Hz, a half period of 0.36 s) and the ECU's hand-over
-to the EMS (0.05 s lock confirmation, 0.3 s blend). What comes after is hybrid driving on the
-driver model and the EMS, the same code in every case. The observables the paper reports in
-Section 4, measured the same way in every case:
+The observables the paper reports in Section 4, measured the same way in every case:
 
-- ``slip_duration_s``: ``t2 - t1`` (the paper, case I: 13.62 s to 15.69 s);
+- ``slip_duration_s``: ``t2 - t1``. The paper, case I: "the mode transition occurred around
+  13.62 s" and "Until 15.69 s later, the clutch was completely engaged and in a locked state":
+  its slip lasts at most 2.07 s (the mode transition may begin before the plates touch);
 - ``driven_plate_dip_rpm``: how far the driven-plate (motor) speed falls below its trend at the
   slip start ("the driven plate speed was immediately reduced by about 89 r/min"): the largest
   ``trend - w_m`` within ``DIP_WINDOW_S`` (0.25 s) of ``t1`` (and before ``t2``), the trend being
   the straight line fitted to ``w_m`` over the ``TREND_S`` (0.2 s) before ``t1``. 0.25 s is about
   the first half period of the open driveline's first torsional mode (2.3 Hz), where a clutch
   torque step puts the deepest dip;
-- ``clutch_torque_at_slip_start_nm``: the clutch torque at the bottom of that dip ("At this
-  moment, the torque transmitted by the clutch ... (-98.7 Nm)"), in the DBC's sign: positive
-  from engine to driven plate, so a clutch that drags the driven plate back is negative;
+- ``clutch_torque_at_slip_start_nm``: the clutch torque at the bottom of that dip. The paper:
+  "At this moment, the torque transmitted by the clutch is regarded as an interference torque,
+  which corresponds to a negative torque (-98.7 Nm) on the output shaft of the engine." Ours is
+  in the DBC's sign, the torque the clutch passes from the engine's output shaft to the driven
+  plate: negative while the slower engine is dragged up and the driven plate back, the sign
+  the paper gives. (Eq. 1 writes ``+T_c`` on the engine, the opposite convention: there the
+  same torque is positive.);
 - ``motor_torque_after_lock_nm``: the mean motor torque over the 0.5 s before ``t2 +
   MOTOR_AFTER_S`` (3 s), once the EMS has taken the engine up ("With the gradual increase in
-  engine torque, the motor torque decreased to 100 Nm").
+  engine torque, the motor torque decreased to 100 Nm"). The EMS's engine share was chosen with
+  that figure in view (config/controllers.yaml), so ours is calibrated, not reproduced.
+
+Where the trace carries the ECU's clutch torque (column ``T_c_ecu``, the torque its motor law
+used), the error against the plant's over the slip is reported too
+(``clutch_torque_error_rms_nm``, ``clutch_torque_error_max_nm``).
 """
 
 from __future__ import annotations
@@ -48,7 +71,7 @@ import numpy as np
 SLIPPING = 1
 LOCKED = 2
 JERK_CUTOFF_HZ = 10.0
-SETTLE_S = 0.5
+AFTER_LOCK_S = 0.5
 MOTOR_AFTER_S = 3.0
 LOCK_HOLD_S = 0.1
 DIP_WINDOW_S = 0.25
@@ -126,28 +149,55 @@ def compute(trace: Mapping[str, Sequence[float]]) -> dict:
         return _no_slip(t, np.asarray(trace["a"], dtype=float))
     w_e, w_m = np.asarray(trace["w_e"], dtype=float), np.asarray(trace["w_m"], dtype=float)
     t_c = np.asarray(trace["T_c"], dtype=float)
-    engaged = (t >= t1) & (t <= t2)
-    friction_loss = float(np.trapezoid((t_c * (w_e - w_m))[engaged], t[engaged]))
-    window = (t >= t1) & (t <= t2 + SETTLE_S)
-    j = jerk(t, np.asarray(trace["a"], dtype=float))
-    v = np.asarray(trace["v"], dtype=float)
-    v_target = np.asarray(trace["v_target"], dtype=float)
-    moving = window & (v_target > 0.5)
-    v_err = np.abs(v - v_target)[moving] / v_target[moving] if moving.any() else np.zeros(1)
-    max_jerk = float(np.max(np.abs(j[window])))
+    slip = (t >= t1) & (t <= t2)
+    friction_loss = float(np.trapezoid((t_c * (w_e - w_m))[slip], t[slip]))
+    after = (t > t2) & (t <= t2 + AFTER_LOCK_S)
+    j = np.abs(jerk(t, np.asarray(trace["a"], dtype=float)))
+    max_jerk = float(np.max(j[slip]))
     return {
         "friction_loss_kj": friction_loss / 1000.0,
         "max_jerk": max_jerk,
-        "max_velocity_error_pct": float(np.max(v_err) * 100.0),
+        **_velocity_errors(trace, t, t1, slip, after),
         "slip_start_s": t1,
         "slip_end_s": t2,
         "slip_duration_s": t2 - t1,
         **_dip(t, w_m, t_c, t1, t2),
         "motor_torque_after_lock_nm": _motor_after_lock(trace, t, t2),
-        "max_jerk_whole_run": float(np.max(np.abs(j[t > t[0] + 0.1]))) if t.size > 200 else 0.0,
+        "max_jerk_after_lock": float(np.max(j[after])) if after.any() else math.nan,
+        "max_jerk_whole_run": float(np.max(j[t > t[0] + 0.1])) if t.size > 200 else 0.0,
+        **_clutch_torque_error(trace, t_c, slip),
         "within_comfort": {name: bool(max_jerk <= limit)
                            for name, limit in COMFORT_LIMITS.items()},
     }
+
+
+def _velocity_errors(trace: Mapping[str, Sequence[float]], t: np.ndarray, t1: float,
+                     slip: np.ndarray, after: np.ndarray) -> dict[str, float]:
+    """The engagement's own velocity error over the slip and after it, and the absolute one
+    over the slip [% of the target speed]."""
+    v = np.asarray(trace["v"], dtype=float)
+    v_target = np.asarray(trace["v_target"], dtype=float)
+    error = v - v_target
+    own = np.abs(error - error[int(np.searchsorted(t, t1))])
+    moving = v_target > 0.5
+
+    def largest(values: np.ndarray, window: np.ndarray) -> float:
+        w = window & moving
+        return float(np.max(values[w] / v_target[w]) * 100.0) if w.any() else math.nan
+
+    return {"max_velocity_error_pct": largest(own, slip),
+            "max_velocity_error_abs_pct": largest(np.abs(error), slip),
+            "max_velocity_error_after_lock_pct": largest(own, after)}
+
+
+def _clutch_torque_error(trace: Mapping[str, Sequence[float]], t_c: np.ndarray,
+                         slip: np.ndarray) -> dict[str, float]:
+    """The ECU's clutch torque against the plant's over the slip, where the trace has it."""
+    if "T_c_ecu" not in trace:
+        return {}
+    error = (np.asarray(trace["T_c_ecu"], dtype=float) - t_c)[slip]
+    return {"clutch_torque_error_rms_nm": float(np.sqrt(np.mean(error**2))),
+            "clutch_torque_error_max_nm": float(np.max(np.abs(error)))}
 
 
 def below_trend(t: np.ndarray, w_m: np.ndarray, t1: float) -> np.ndarray | None:
@@ -186,9 +236,10 @@ def _no_slip(t: np.ndarray, accel: np.ndarray) -> dict:
     nan = math.nan
     whole = jerk(t, accel) if t.size > 200 else np.zeros(1)
     return {"friction_loss_kj": nan, "max_jerk": nan, "max_velocity_error_pct": nan,
+            "max_velocity_error_abs_pct": nan, "max_velocity_error_after_lock_pct": nan,
             "slip_start_s": nan, "slip_end_s": nan, "slip_duration_s": nan,
             "driven_plate_dip_rpm": nan, "clutch_torque_at_slip_start_nm": nan,
-            "motor_torque_after_lock_nm": nan,
+            "motor_torque_after_lock_nm": nan, "max_jerk_after_lock": nan,
             "max_jerk_whole_run": float(np.max(np.abs(whole[t > t[0] + 0.1])))
             if t.size > 200 else 0.0,
             "within_comfort": dict.fromkeys(COMFORT_LIMITS)}

@@ -235,12 +235,15 @@ def markdown(results: Sequence[CaseResult], ablations: Sequence[CaseResult] = ()
     lines += [f"Source: {sources}. hevhil {__version__}, "
               f"DBC hash 0x{load_dbc().hash32:08X}.",
               f"Comfort limits quoted by the paper: {limits}.",
-              "The engagement runs from the first slipping sample (t1) to the first lock that "
+              "The slip runs from the first slipping sample (t1) to the first lock that "
               f"holds {metrics.LOCK_HOLD_S:g} s (t2). Friction loss (Eq. 26): the integral of "
               "T_c (w_e - w_m) from t1 to t2. Jerk (Eq. 25): vehicle acceleration low-passed at "
               f"{metrics.JERK_CUTOFF_HZ:g} Hz (2nd-order Butterworth, zero phase), then "
-              "differentiated; jerk and velocity error are the largest from t1 to "
-              f"t2 + {metrics.SETTLE_S:g} s.", ""]
+              "differentiated; its largest from t1 to t2. Velocity error: the largest "
+              "|e(t) - e(t1)| / v_target from t1 to t2, e = v - v_target (the error the "
+              "engagement adds; the absolute |e| / v_target beside it). After the lock: the "
+              f"same over the {metrics.AFTER_LOCK_S:g} s after t2 (the locked driveline's "
+              "first swing and the ECU's hand-over to the EMS).", ""]
     return "\n".join(lines)
 
 

@@ -57,7 +57,8 @@ def test_friction_loss_and_slip_times() -> None:
     assert_allclose(result["friction_loss_kj"], 200 * 30 * 1.0 / 1000, rtol=2e-3)  # Eq. 26
     assert result["slip_start_s"] == pytest.approx(1.0, abs=DT)
     assert result["slip_end_s"] == pytest.approx(2.0, abs=DT)
-    assert result["max_velocity_error_pct"] == pytest.approx(10.0)
+    assert result["max_velocity_error_abs_pct"] == pytest.approx(10.0)
+    assert result["max_velocity_error_pct"] == 0.0  # the error it had at t1 is not the slip's
     assert result["max_jerk"] == pytest.approx(0.0, abs=1e-9)
     assert result["within_comfort"] == {"germany": True, "china": True}
 
@@ -67,8 +68,8 @@ def test_a_run_without_a_slip_has_no_figures_rather_than_zeros() -> None:
     trace["clutch_state"] = np.zeros_like(trace["t"], dtype=int)
     result = metrics.compute(trace)
     for key in ("slip_start_s", "friction_loss_kj", "max_jerk", "max_velocity_error_pct",
-                "driven_plate_dip_rpm", "clutch_torque_at_slip_start_nm",
-                "motor_torque_after_lock_nm"):
+                "max_velocity_error_abs_pct", "max_jerk_after_lock", "driven_plate_dip_rpm",
+                "clutch_torque_at_slip_start_nm", "motor_torque_after_lock_nm"):
         assert math.isnan(result[key]), key
     assert result["within_comfort"] == {"germany": None, "china": None}
 
@@ -100,17 +101,51 @@ def test_plates_that_touch_and_break_away_have_not_ended_the_slip() -> None:
                     rtol=3e-3)
 
 
-def test_jerk_and_velocity_error_are_taken_over_the_engagement_and_settling_window() -> None:
+def test_jerk_and_velocity_error_are_the_slips_and_what_follows_the_lock_is_apart() -> None:
+    """A disturbance from 0.2 s after the lock (t2 = 2 s) is not in the headline figures
+    (the zero-phase filter smears a little of it back over t2) but in the after-lock ones."""
     trace = synthetic_trace()
     t = trace["t"]
-    late = t > 2.0 + metrics.SETTLE_S + 0.2  # a disturbance after the window ...
-    trace["a"] = np.where(late, np.sin(40.0 * t), 0.0)
-    trace["v"] = np.where(late, 8.0, trace["v"])
+    late = t > 2.2
+    trace["a"] = np.where(late, np.sin(10.0 * (t - 2.2)), 0.0)  # 1.6 Hz, as a torsional mode
+    trace["v"] = np.where(late & (t < 2.0 + metrics.AFTER_LOCK_S), 6.0, trace["v"])
     result = metrics.compute(trace)
-    assert result["max_jerk"] < 0.01  # ... is not the engagement's (the zero-phase filter
-    # smears a little of it back over the window's end)
-    assert result["max_velocity_error_pct"] == pytest.approx(10.0)
-    assert result["max_jerk_whole_run"] > 10.0
+    assert result["max_jerk"] < 0.05
+    assert result["max_jerk_after_lock"] == pytest.approx(10.0, rel=0.03)  # |d/dt sin(10 t)|
+    assert result["max_velocity_error_pct"] == 0.0
+    assert result["max_velocity_error_after_lock_pct"] == pytest.approx(10.0)  # (6 - 5.5) / 5
+    assert result["max_jerk_whole_run"] >= result["max_jerk_after_lock"]
+
+
+def test_the_engagements_own_velocity_error_is_measured_from_its_value_at_t1() -> None:
+    """v 10 % above target at t1, then 4 % below it at the slip's worst: the engagement added
+    14 % of the target (its own figure), the largest absolute error is 10 %."""
+    trace = synthetic_trace()
+    t = trace["t"]
+    trace["v"] = np.where((t > 1.4) & (t < 1.6), 4.8, trace["v"])
+    result = metrics.compute(trace)
+    assert result["max_velocity_error_pct"] == pytest.approx(14.0)
+    assert result["max_velocity_error_abs_pct"] == pytest.approx(10.0)
+
+
+def test_the_lock_instant_is_in_the_jerk_window_what_follows_it_is_not() -> None:
+    """A jerk pulse centred on t2 counts for the slip; the same pulse 0.2 s later does not."""
+    for centre, inside in ((2.0, True), (2.2, False)):
+        trace = synthetic_trace()
+        t = trace["t"]
+        trace["a"] = np.exp(-(((t - centre) / 0.03) ** 2))  # 1 m/s^2 bump
+        result = metrics.compute(trace)
+        assert (result["max_jerk"] > 10.0) is inside, centre
+        assert result["max_jerk_after_lock"] > 10.0
+
+
+def test_the_ecus_clutch_torque_error_over_the_slip() -> None:
+    trace = synthetic_trace()
+    assert "clutch_torque_error_rms_nm" not in metrics.compute(trace)
+    trace["T_c_ecu"] = trace["T_c"] + np.where(trace["t"] < 1.5, 3.0, -4.0)
+    result = metrics.compute(trace)
+    assert result["clutch_torque_error_max_nm"] == pytest.approx(4.0)
+    assert result["clutch_torque_error_rms_nm"] == pytest.approx(math.sqrt(12.5), rel=2e-3)
 
 
 def test_observables_of_the_slip_start_and_after_the_lock() -> None:
