@@ -2,7 +2,7 @@
 # fixed before these are tuned. Units follow the key names or the comment; SI inside the ECU.
 # The paper: "A Novel Coordinated Control Strategy for Parallel Hybrid Electric Vehicles during
 # Clutch Slipping Process", Applied Sciences 2022, 12(16), 8317 (Eq. 12-24, Tables 2-4).
-# J_eq (vehicle, wheels and motor reflected to the motor shaft) = 0.8 + 3820/11.025^2 = 32.2 kg m^2.
+# J_eq (vehicle, wheels and motor reflected to the motor shaft) = 0.8 + 3820/11.074^2 = 32.0 kg m^2.
 # The driveline's first torsional mode: 2.3 Hz with the clutch open, 1.4 Hz locked.
 
 driver:                       # PI on the vehicle speed error + road-load and inertia feedforward

@@ -87,8 +87,9 @@ ripple:
 
 gearbox:
   gear: 3                     # -. The AMT gear held throughout (scenario: third gear).
-  ratio: 2.25                 # i_g, -. DESIGN: motor near 1170 r/min at 20 km/h with i_0 = 4.9:
-                              # 20/3.6/0.5 * 4.9 * 2.25 = 122.5 rad/s = 1170 r/min. Lossless.
+  ratio: 2.26                 # i_g, -. Seed Table 1, third gear (6.71, 3.77, 2.26, ...). With
+                              # i_0 = 4.9 the motor turns near 1170 r/min at 20 km/h (DESIGN):
+                              # 20/3.6/0.5 * 4.9 * 2.26 = 123.0 rad/s = 1175 r/min. Lossless.
   final_drive: 4.9            # i_0, -. DESIGN: about 4.9.
 
 shaft:

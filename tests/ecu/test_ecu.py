@@ -23,8 +23,8 @@ class MiniPlant:
     """Engine | dry clutch | motor rigidly geared to the bus; Euler at 0.5 ms, lagged actuators."""
 
     j_e: float = 1.5
-    j_eq: float = 32.2  # motor + vehicle + wheels at the motor shaft
-    ratio: float = 11.025
+    j_eq: float = 32.0  # motor + vehicle + wheels at the motor shaft
+    ratio: float = 11.074
     w_e: float = 0.0
     w_m: float = 0.0
     t_e: float = 0.0

@@ -21,7 +21,7 @@ from ecu_node.gp_rk4 import (
     gps_cayley_step,
 )
 
-J_M, RATIO, K_S, B_S, W_W = 0.8, 11.025, 20000.0, 300.0, 11.0
+J_M, RATIO, K_S, B_S, W_W = 0.8, 11.074, 20000.0, 300.0, 11.0
 
 
 def torques(t: float) -> tuple[float, float]:

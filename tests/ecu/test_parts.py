@@ -35,8 +35,8 @@ def test_drive_cycle_interpolates_and_differentiates() -> None:
 
 
 def test_nominal_parameters_from_vehicle_yaml() -> None:
-    assert_allclose(NOMINAL.ratio, 2.25 * 4.9)
-    assert_allclose(NOMINAL.j_eq, 0.8 + (70.0 + 15000.0 * 0.25) / (2.25 * 4.9) ** 2)
+    assert_allclose(NOMINAL.ratio, 2.26 * 4.9)  # Table 1's third gear, i_0
+    assert_allclose(NOMINAL.j_eq, 0.8 + (70.0 + 15000.0 * 0.25) / (2.26 * 4.9) ** 2)
     # 20 km/h puts the motor near 1170 r/min (vehicle.yaml's gearbox comment).
     assert_allclose(20 / 3.6 / NOMINAL.r_w * NOMINAL.ratio * 30 / math.pi, 1170, rtol=0.01)
     # Road load: rolling + the paper's aero term C_D A v^2 / 21.15 (Eq. 2, v in km/h).

@@ -23,7 +23,7 @@ from ecu_node.smc import (
     torque_limit,
 )
 
-RATIO = 2.25 * 4.9
+RATIO = 2.26 * 4.9
 MASS, R_W, J_M, J_E, J_W = 15000.0, 0.5, 0.8, 1.5, 70.0
 J_WHEEL = J_W + MASS * R_W**2  # the vehicle's inertia at the wheels
 K_S, B_S = 20000.0, 300.0
