@@ -57,6 +57,13 @@ clutch:                       # clamp-force schedule, the same fixed ramp in eve
                               # the paper's 2.07 s; at 2500 N/s case I locked after 0.54 s.
   lock_rate_n_per_s: 30000.0  # N/s: to the full 15 kN clamp in 0.5 s once locked.
 
+clutch_torque:                # the T_c that the motor laws of cases II and III cancel (Eq. 13, 16)
+  source: estimate            # estimate: Eq. 3 from the ECU's own clamp-force command through
+                              # the actuator's nominal 25 ms lag, the nominal mu0 and lining
+                              # radii, sgn(w_e - w_m); locked, the engine torque as the ECU
+                              # models it. measured: the plant's ClutchTorque from the bus (a
+                              # test bench's view no ECU has), for comparison.
+
 surface:                      # Eq. 12-14, shared by case II's SMC and case III's GP-SMC
   k: 1.0                      # -: the surface's slope. M0 = k (x(0) - x_d(0)) cancels k from the
                               # Lagrange term of Eq. 13, so k only scales S: 1 reads S, sigma in rad/s.

@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from ecu_node.clutch_torque import ClutchModel
 from ecu_node.driver import DriverParams
 from ecu_node.ems import EmsParams
 from ecu_node.engagement import ClutchSchedule
@@ -29,6 +30,8 @@ class Calibration:
     ems: EmsParams
     mode: ModeParams
     clutch: ClutchSchedule
+    clutch_model: ClutchModel
+    clutch_torque_source: str  # "estimate" (Eq. 3 on the ECU's data) or "measured" (the bus)
     smc: SmcParams
     gp_smc: GpSmcParams
     fuzzy: FuzzyPiParams
@@ -62,6 +65,9 @@ def calibrate(n: Nominal, scenario: Mapping[str, Any], c: Mapping[str, Any]) -> 
                               ramp_rate=c["clutch"]["ramp_rate_n_per_s"],
                               lock_rate=c["clutch"]["lock_rate_n_per_s"],
                               max_force=n.clutch_max_force),
+        clutch_model=ClutchModel(torque_per_newton=n.clutch_torque_per_newton,
+                                 force_lag=n.clutch_force_lag),
+        clutch_torque_source=c["clutch_torque"]["source"],
         smc=smc,
         gp_smc=GpSmcParams(smc=smc, k_s=n.shaft_stiffness, b_s=n.shaft_damping,
                            horizon=c["gp_smc"]["horizon_s"], motor_lag=n.motor_lag,

@@ -32,6 +32,7 @@ from typing import Any
 
 from ecu_node.anti_jerk import ActiveDamper
 from ecu_node.calibration import calibrate, idle_governor
+from ecu_node.clutch_torque import ClutchTorqueEstimate
 from ecu_node.drive_cycle import DriveCycle
 from ecu_node.driver import Driver
 from ecu_node.ems import Ems
@@ -114,6 +115,8 @@ class Ecu:
         self.gp_smc = GpSlidingModeController(cal.gp_smc)
         self.fuzzy = FuzzyPI(cal.fuzzy)
         self.damper = ActiveDamper(cal.anti_jerk["gain_nm_s_per_rad"], cal.anti_jerk["filter_s"])
+        self.clutch = ClutchTorqueEstimate(cal.clutch_model)
+        self.t_c = 0.0  # Nm, the clutch torque the motor laws take (Eq. 3; DBC sign)
         self.mode = Mode.EV
         self._t_prev: float | None = None
         self._cmd = Cmd()
@@ -128,6 +131,7 @@ class Ecu:
     def step(self, measurements: Mapping[str, float], t: float) -> dict[str, float]:
         dt = CONTROL_PERIOD if self._t_prev is None or t <= self._t_prev else t - self._t_prev
         self._t_prev = t
+        self.clutch.advance(self._cmd.force, dt)  # the force asked for over the last step
         m = self._read(measurements)
         self._valid = m is not None
         inputs = (ModeInputs(0.0, 0.0, 0, plant_valid=False) if m is None else
@@ -142,6 +146,7 @@ class Ecu:
         v_ref, a_ref = self.cycle.target(t)
         demand = self.driver.step(m.v, v_ref, a_ref, dt) / self.nominal.ratio  # at the motor
         self._track_engine(dt)
+        self.t_c = self._clutch_torque(m)
         cmd = self._command(mode, m, t, dt, demand, v_ref, a_ref)
         n = self.nominal
         motor = cmd.motor
@@ -174,6 +179,7 @@ class Ecu:
         self.modes.force(mode, t)
         self.mode = Mode(mode)
         self._cmd = Cmd(force=self.cal.clutch.max_force if mode == Mode.HYBRID else 0.0)
+        self.clutch.force = self._cmd.force
 
     # -- per mode -------------------------------------------------------------------------
     def _command(self, mode: Mode, m: Meas, t: float, dt: float, demand: float,
@@ -245,20 +251,27 @@ class Ecu:
                    force=force, ignition=True)
 
     # -- the motor laws -------------------------------------------------------------------
-    def _motor_law(self, m: Meas, t: float, v_ref: float, a_ref: float, dt: float) -> float:
-        """Case II/III motor torque on the surface of Eq. 12 (t from the slip's start).
+    def _clutch_torque(self, m: Meas) -> float:
+        """Eq. 3's T_c as the ECU knows it (:mod:`ecu_node.clutch_torque`).
 
-        While the clutch slips, T_c is the measured clutch torque. Locked, the clutch passes
-        the driving plate's input torque (Eq. 3, T_i): the engine's net torque, as the ECU's
-        model of it (the request through the engine's lag), not the measured clutch torque,
-        which then moves with the motor torque at once (cancelling it would close a fast loop
-        through the clutch).
+        Locked, the clutch passes the driving plate's input torque (Eq. 3, T_i): the engine's
+        net torque, as the ECU's model of it (the request through the engine's lag), whichever
+        the source; a measured clutch torque then moves with the motor torque at once
+        (cancelling it would close a fast loop through the clutch). Slipping, Eq. 3 on the
+        ECU's own clamp-force command (``estimate``, the default) or the bus's ClutchTorque
+        (``measured``).
         """
+        if self.cal.clutch_torque_source == "measured" and m.clutch_state != CLUTCH_LOCKED:
+            return m.t_c
+        return self.clutch.torque(m.clutch_state, m.w_e, m.w_m, self._engine_model)
+
+    def _motor_law(self, m: Meas, t: float, v_ref: float, a_ref: float, dt: float) -> float:
+        """Case II/III motor torque on the surface of Eq. 12 (t from the slip's start)."""
         n = self.nominal
         locked = m.clutch_state == CLUTCH_LOCKED
         inputs = MotorInputs(x=m.w_m, x_d=v_ref / n.r_w * n.ratio,
                              x_d_rate=a_ref / n.r_w * n.ratio, t=t - self._slip_t0,
-                             t_c=self._engine_model if locked else m.t_c, w_w=m.v / n.r_w,
+                             t_c=self.t_c, w_w=m.v / n.r_w,
                              t_load=n.road_torque(m.v), locked=locked)
         if self.spec.motor == "gp_smc":
             u = self.gp_smc.step(inputs, dt)

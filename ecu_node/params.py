@@ -42,6 +42,7 @@ class Nominal:
     motor_lag: float  # s, motor torque time constant
     clutch_max_force: float  # N
     clutch_torque_per_newton: float  # Nm/N, mu0 R_eff N_c
+    clutch_force_lag: float  # s, clamp-force actuator time constant
     shaft_stiffness: float  # k_s, Nm/rad at the wheels
     shaft_damping: float  # b_s, Nm s/rad at the wheels
     # Eq. 1's b_m (motor friction) and b_w (tyre damping): the plant models neither (the
@@ -103,5 +104,6 @@ def nominal_from_config(vehicle: Mapping[str, Any], scenario: Mapping[str, Any])
         motor_t_max=mot["max_torque"], motor_p_max=mot["max_power"],
         motor_lag=mot["time_constant"], clutch_max_force=clu["max_force"],
         clutch_torque_per_newton=clu["mu0"] * r_eff * clu["friction_surfaces"],
+        clutch_force_lag=clu["force_time_constant"],
         shaft_stiffness=vehicle["shaft"]["stiffness"], shaft_damping=vehicle["shaft"]["damping"],
     )

@@ -56,9 +56,10 @@ The observables the paper reports in Section 4, measured the same way in every c
   engine torque, the motor torque decreased to 100 Nm"). The EMS's engine share was chosen with
   that figure in view (config/controllers.yaml), so ours is calibrated, not reproduced.
 
-Where the trace carries the ECU's clutch torque (column ``T_c_ecu``, the torque its motor law
-used), the error against the plant's over the slip is reported too
-(``clutch_torque_error_rms_nm``, ``clutch_torque_error_max_nm``).
+Where the trace carries the ECU's clutch torque (column ``T_c_ecu``, the torque its motor laws
+take), its error against the plant's over the samples of the slip where the plant's clutch
+slips is reported too (``clutch_torque_error_rms_nm``, ``clutch_torque_error_max_nm``; locked,
+the ECU takes its engine model whatever its source, see ecu_node/clutch_torque.py).
 """
 
 from __future__ import annotations
@@ -165,7 +166,7 @@ def compute(trace: Mapping[str, Sequence[float]]) -> dict:
         "motor_torque_after_lock_nm": _motor_after_lock(trace, t, t2),
         "max_jerk_after_lock": float(np.max(j[after])) if after.any() else math.nan,
         "max_jerk_whole_run": float(np.max(j[t > t[0] + 0.1])) if t.size > 200 else 0.0,
-        **_clutch_torque_error(trace, t_c, slip),
+        **_clutch_torque_error(trace, t_c, slip & (state == SLIPPING)),
         "within_comfort": {name: bool(max_jerk <= limit)
                            for name, limit in COMFORT_LIMITS.items()},
     }
@@ -192,8 +193,8 @@ def _velocity_errors(trace: Mapping[str, Sequence[float]], t: np.ndarray, t1: fl
 
 def _clutch_torque_error(trace: Mapping[str, Sequence[float]], t_c: np.ndarray,
                          slip: np.ndarray) -> dict[str, float]:
-    """The ECU's clutch torque against the plant's over the slip, where the trace has it."""
-    if "T_c_ecu" not in trace:
+    """The ECU's clutch torque against the plant's where the trace has it, over ``slip``."""
+    if "T_c_ecu" not in trace or not slip.any():
         return {}
     error = (np.asarray(trace["T_c_ecu"], dtype=float) - t_c)[slip]
     return {"clutch_torque_error_rms_nm": float(np.sqrt(np.mean(error**2))),

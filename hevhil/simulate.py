@@ -63,14 +63,20 @@ def simulate(config: Config, case: str, *, quantise: bool = True, link: Link | N
     slope = math.atan(scenario["slope_percent"] / 100.0)
     trace = Trace()
     n_control = round(duration / (PLANT_DT * STEPS_PER_CONTROL))
+    t_c_ecu = np.empty(n_control)  # the clutch torque the ECU's motor laws took, per step
     for k in range(n_control):
         t_k = k * STEPS_PER_CONTROL * PLANT_DT
         seen = link.plant_to_ecu(plant.measurements(), k)
         commands = link.ecu_to_plant(ecu.step(seen, t_k), k)
+        t_c_ecu[k] = ecu.t_c
         for _ in range(STEPS_PER_CONTROL):
             plant.step(commands, PLANT_DT, slope=slope)
             trace.record(plant.t, target_speed_kmh(scenario["drive_cycle"], plant.t),
                          plant.measurements(), commands)
     arrays = trace.arrays()
+    # The clutch torque the ECU's motor laws took at t_k, beside the plant's at t_k (the sample
+    # the step's measurements came from), held to the next control step.
+    index = np.minimum((np.arange(len(trace)) + 1) // STEPS_PER_CONTROL, n_control - 1)
+    arrays["T_c_ecu"] = t_c_ecu[index]
     return SimResult(case=case, metrics=metrics.compute(arrays), trace=arrays,
                      energy=plant.energy())

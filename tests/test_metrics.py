@@ -142,7 +142,10 @@ def test_the_lock_instant_is_in_the_jerk_window_what_follows_it_is_not() -> None
 def test_the_ecus_clutch_torque_error_over_the_slip() -> None:
     trace = synthetic_trace()
     assert "clutch_torque_error_rms_nm" not in metrics.compute(trace)
-    trace["T_c_ecu"] = trace["T_c"] + np.where(trace["t"] < 1.5, 3.0, -4.0)
+    t = trace["t"]
+    # 3 Nm too high in the first half of the slip, 4 Nm too low in the second; locked, 50 Nm
+    # off (the ECU's engine model): the lock is not the slipping clutch's error
+    trace["T_c_ecu"] = trace["T_c"] + np.where(t < 1.5, 3.0, np.where(t < 2.0, -4.0, 50.0))
     result = metrics.compute(trace)
     assert result["clutch_torque_error_max_nm"] == pytest.approx(4.0)
     assert result["clutch_torque_error_rms_nm"] == pytest.approx(math.sqrt(12.5), rel=2e-3)

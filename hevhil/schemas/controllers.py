@@ -3,7 +3,7 @@
 from collections.abc import Mapping
 from typing import Any
 
-from hevhil.config import Number
+from hevhil.config import Choice, Number
 from hevhil.errors import ConfigError
 
 SCHEMA: dict[str, Any] = {
@@ -43,6 +43,9 @@ SCHEMA: dict[str, Any] = {
         "kiss_force_n": Number("N", 0, 1e5),
         "ramp_rate_n_per_s": Number("N/s", 1, 1e6),
         "lock_rate_n_per_s": Number("N/s", 1, 1e7),
+    },
+    "clutch_torque": {
+        "source": Choice("estimate", "measured"),
     },
     "surface": {
         "k": Number("", 1e-6, 1e6),
