@@ -24,8 +24,10 @@ anti_jerk:                    # active damping on the shaft twist rate w_m - i w
   filter_s: 0.005             # s: smooths the 0.05 km/h VehicleSpeed steps.
 
 ems:                          # torque split (torques at the motor shaft), from the engagement on
-  engine_share: 0.8           # -: the engine carries most of the demand, the motor trims (the
-                              # paper's motor settles near 100 Nm after the lock).
+  engine_share: 0.8           # -: the engine carries most of the demand, the motor trims.
+                              # CALIBRATED: chosen so that the motor settles near the paper's
+                              # 100 Nm after the lock (case I: 98 Nm), so that observable is
+                              # ours by choice, not reproduced.
   engine_torque_limit_nm: 600.0  # Nm: top of the engine's efficient band (75 % of 800 Nm).
   engine_rate_nm_per_s: 100.0 # Nm/s: the engine's share (about 300 Nm) built up over about 3 s,
                               # the paper's "gradual increase in engine torque". At 200 Nm/s the
@@ -38,10 +40,13 @@ mode:                         # mode manager (EV -> start -> settle -> slip -> l
   started_fraction: 0.9       # -: engine counts as running at 90 % of idle (675 r/min).
   start_timeout_s: 3.0        # s: a diesel that has not started in 3 s of cranking is aborted.
   sync_time_s: 0.2            # s: the engine settles at idle on its governor, clutch still open.
-  slip_timeout_s: 5.0         # s: 2.5x the paper's 2.07 s case I slip; then abort to EV.
+  slip_timeout_s: 5.0         # s: 2.42x the paper's 2.07 s from the mode transition to the
+                              # lock in case I; then abort to EV.
   lock_confirm_s: 0.05        # s: the clutch must hold locked this long before the ECU hands
                               # over (plates that touch and break away at once have not locked).
   lock_blend_s: 0.3           # s: motor torque blended from the slip law to the EMS (no step).
+                              # Not the paper's (it describes no hand-over); its effect on the
+                              # jerk after the lock is measured in the README.
   retry_delay_s: 5.0          # s: wait after an aborted transition before trying again.
 
 idle:                         # engine idle-speed PI (cranking and settling, all cases alike)
@@ -52,9 +57,10 @@ idle:                         # engine idle-speed PI (cranking and settling, all
 
 clutch:                       # clamp-force schedule, the same fixed ramp in every case
   kiss_force_n: 300.0         # N: lining contact, ~31 Nm capacity (0.3 x 0.172 m x 2 faces).
-  ramp_rate_n_per_s: 1000.0   # N/s: +103 Nm/s of capacity. Chosen so the uncoordinated case I
-                              # engages in about a second (measured 1.03 s), inside the 1-2 s of
-                              # the paper's 2.07 s; at 2500 N/s case I locked after 0.54 s.
+  ramp_rate_n_per_s: 1000.0   # N/s: +103 Nm/s of capacity. CALIBRATED: chosen so that the
+                              # uncoordinated case I slips at least the second we require of it
+                              # (measured 1.03 s; the paper's case I locks 2.07 s after its mode
+                              # transition); at 2500 N/s case I locked after 0.54 s.
   lock_rate_n_per_s: 30000.0  # N/s: to the full 15 kN clamp in 0.5 s once locked.
 
 clutch_torque:                # the T_c that the motor laws of cases II and III cancel (Eq. 13, 16)
@@ -80,9 +86,17 @@ surface:                      # Eq. 12-14, shared by case II's SMC and case III'
                               # sampling; chi/sigma = 300 left 27 deg.
 
 gp_smc:                       # Eq. 16-19: the compliant-shaft model and the group-preserving RK4
-  horizon_s: 0.007            # s: the step h: one CAN control period (2 ms) plus the motor's
-                              # 5 ms lag (vehicle.yaml), the time a torque asked for now needs.
-  rate_filter_s: 0.02         # s: low-pass on the clutch torque's rate (0.5 Nm steps every 2 ms).
+  step_s: 0.002               # s: the step h of Eq. 17-19, one control period: Eq. 16 solved
+                              # from the measured speed to the next control instant, where the
+                              # law is evaluated (0: at the measured state, no forward solution).
+
+delay_compensation:           # NOT the paper's: both motor laws (II and III) alike; off, the
+  enabled: false              # default. On: each law is evaluated where its own model (II
+                              # rigid, III Eq. 16) puts the motor when a torque asked for now
+                              # acts, under the torque in flight through the motor's lag and the
+                              # clutch torque along its trend (ecu_node/delay_compensation.py).
+  horizon_s: 0.007            # s: one CAN control period (2 ms) plus the motor's 5 ms lag.
+  rate_filter_s: 0.02         # s: low-pass on the clutch torque's rate.
 
 fuzzy_pi:                     # Case III engine speed, Eq. 20-24 (Tables 2 and 3)
   kp_min: 2.0                 # Nm s/rad: K_p_min of Eq. 22 ...

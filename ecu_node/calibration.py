@@ -2,8 +2,9 @@
 
 controllers.yaml holds gains in the units its keys name; this module converts them, together
 with the nominal vehicle data, into the small frozen dataclasses the control laws take.
-Case II's SMC and case III's GP-SMC are built from one ``surface`` section, so the two share
-``k``, ``alpha``, ``chi`` and ``sigma`` by construction.
+Case II's SMC and case III's GP-SMC are built from one ``surface`` section and one
+``delay_compensation`` section, so the two share ``k``, ``alpha``, ``chi``, ``sigma`` and the
+compensation (on or off) by construction.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ecu_node.clutch_torque import ClutchModel
+from ecu_node.delay_compensation import CompensationParams
 from ecu_node.driver import DriverParams
 from ecu_node.ems import EmsParams
 from ecu_node.engagement import ClutchSchedule
@@ -44,8 +46,12 @@ def calibrate(n: Nominal, scenario: Mapping[str, Any], c: Mapping[str, Any]) -> 
     sf = c["surface"]
     surface = SurfaceParams(k=sf["k"], alpha=sf["alpha_per_s"], chi=sf["chi_nm"],
                             sigma=sf["sigma_rad_s"])
+    dc = c["delay_compensation"]
+    compensation = CompensationParams(enabled=dc["enabled"], horizon=dc["horizon_s"],
+                                      motor_lag=n.motor_lag, rate_filter=dc["rate_filter_s"])
     smc = SmcParams(surface=surface, j_m=n.j_m, j_e=n.j_e, j_w=n.j_wheel_side, ratio=n.ratio,
-                    b_m=n.b_m, b_w=n.b_w, t_max=n.motor_t_max, p_max=n.motor_p_max)
+                    b_m=n.b_m, b_w=n.b_w, t_max=n.motor_t_max, p_max=n.motor_p_max,
+                    compensation=compensation)
     fz, mode, dr = c["fuzzy_pi"], c["mode"], c["driver"]
     return Calibration(
         driver=DriverParams(kp=dr["kp"], ki=dr["ki"], integral_limit=dr["integral_limit_m"],
@@ -70,8 +76,7 @@ def calibrate(n: Nominal, scenario: Mapping[str, Any], c: Mapping[str, Any]) -> 
         clutch_torque_source=c["clutch_torque"]["source"],
         smc=smc,
         gp_smc=GpSmcParams(smc=smc, k_s=n.shaft_stiffness, b_s=n.shaft_damping,
-                           horizon=c["gp_smc"]["horizon_s"], motor_lag=n.motor_lag,
-                           rate_filter=c["gp_smc"]["rate_filter_s"]),
+                           step=c["gp_smc"]["step_s"]),
         fuzzy=FuzzyPiParams(kp_min=fz["kp_min"], kp_max=fz["kp_max"], ki_min=fz["ki_min"],
                             ki_max=fz["ki_max"], e_full=fz["e_full_scale_rad_s"],
                             de_full=fz["de_full_scale_rad_s2"], de_filter=fz["de_filter_s"],

@@ -277,7 +277,7 @@ class Ecu:
             u = self.gp_smc.step(inputs, dt)
             self._s = self.gp_smc.s
         else:
-            u = self.smc.step(inputs)
+            u = self.smc.step(inputs, dt)
             self._s = self.smc.s
         return u
 
@@ -290,7 +290,7 @@ class Ecu:
             self._slip_t0 = t
             v_ref, a_ref = self.cycle.target(t)
             x_d, x_d_rate = v_ref / n.r_w * n.ratio, a_ref / n.r_w * n.ratio
-            self.smc.reset(m.w_m, x_d)
+            self.smc.reset(m.w_m, x_d, self._cmd.motor)
             self.gp_smc.reset(m.w_m, x_d, x_d_rate, self._cmd.motor)
             self.fuzzy.reset()
             self.ems.start_hybrid(self._engine_net)  # from the idle governor's torque

@@ -2,13 +2,16 @@
 
 The paper does not give its EMS; its cases I and II drive the engine (and in case I the motor
 too) by its commands while the clutch slips ("the control commands for the engine and motor
-came directly from the energy management strategy"), and after the lock "with the gradual
-increase in engine torque, the motor torque decreased to 100 Nm". So the split here is the
-hybrid one from the start of the engagement, and the engine's share rises at a limited rate
-(``engine_rate``); the motor takes the rest of the demand beyond the engine torque the ECU
-believes is acting (its request through the engine's lag), so the engine's slow response is not
-a hole in the torque. The EMS knows nothing of the clutch: that is what "without coordinated
-control" leaves it.
+came directly from the energy management strategy"). What those commands are during the slip
+it does not say. Our choice: the hybrid split from the start of the engagement, the engine's
+share rising at a limited rate (``engine_rate``). (The paper's "With the gradual increase in
+engine torque, the motor torque decreased to 100 Nm" describes what follows the lock; the rate
+limit borrows its "gradual", the split's start at the slip is ours.) The motor takes the rest of
+the demand beyond the engine torque the ECU believes is acting (its request through the
+engine's lag), so the engine's slow response is not a hole in the torque. The EMS knows nothing
+of the clutch: that is what "without coordinated control" leaves it. The engine's share (0.8)
+was chosen so that the motor settles near the paper's 100 Nm after the lock: that figure is
+calibrated, not reproduced.
 """
 
 from __future__ import annotations

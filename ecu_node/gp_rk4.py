@@ -15,7 +15,11 @@ maps the null cone ``|x| = X^0`` onto itself. The schemes:
 * :func:`gp_rk4_step`: a fourth-order group-preserving Runge-Kutta (Runge-Kutta-Munthe-Kaas on
   the Cayley map): classical RK4 on the Lie-algebra ODE ``O' = dcay^-1_O(A(cay(O) X_k))``,
   ``dcay^-1_O(A) = (I - O/2) A (I + O/2)``, then ``X_{k+1} = cay(O) X_k``. Its four stage points
-  are the cone points of Eq. 17 and its slopes those of Eq. 19.
+  are Eq. 17's points on the cone (Cayley images, with the ``lambda_k`` below in place of Eq.
+  17's ``tau, tau, h``), and ``zeta`` at them gives Eq. 19's four slopes; but the update does
+  not weight those slopes as classical RK4 does: each enters as the generator ``f / X^0``
+  corrected by ``dcay^-1`` (for a scalar state the factor ``1 - z_i^2 / 4``), and the sum acts
+  through the Cayley map.
 * :func:`gp_rk4_scalar`: the same scheme for a scalar state (the paper's: the motor speed),
   in closed form.
 

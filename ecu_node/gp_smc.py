@@ -1,54 +1,69 @@
 """Case III motor controller: GP-SMC, the paper's Eq. 16-19 around the law of Eq. 13.
 
-The paper (Applied Sciences 2022, 12(16), 8317, Section 3.1.2) rebuilds the motor's model
-with the compliant drive shaft (Eq. 16)::
+The paper (Applied Sciences 2022, 12(16), 8317, Section 3.1.2): "the differential equations
+concerning the vehicle dynamic during the clutch slipping process are reconstructed as"
+(Eq. 16)::
 
     J_m x' = u_1 - b_m x - T_c - (1 / (i_0 i_g)) [k_s theta_s + b_s (x / (i_0 i_g) - w_w)]
     S = k (x - x_d) - M0 exp(-alpha t) = 0
 
-and solves it with the group-preserving Runge-Kutta of Eq. 17-19, the slope being Eq. 18's
-``zeta(x, t)``, the right-hand side over ``J_m``. Where SMC (Eq. 13) takes the driveline beyond
-the motor as rigid (``J_w w_w' + b_w w_w + T_L``), GP-SMC takes it as the shaft's torque, so
-the law sees the torsion that makes the jerk. The surface, its gains and every other term are
-:mod:`ecu_node.smc`'s, shared, so that case II and case III differ only by the model and the
-scheme.
+solved by the group-preserving Runge-Kutta of Eq. 17-19, the slope being Eq. 18's
+``zeta(x, t)``, the right-hand side over ``J_m``, and "the solution's x_k can be regarded as the
+control law for the motor". Eq. 16 and 18 print ``-T_c`` on the motor, as Eq. 1 does (whose
+``+T_c`` on the engine makes ``T_c`` the torque on the engine); here ``T_c`` is the DBC's
+ClutchTorque, positive from the engine to the driven plate, so the same equation reads ``+T_c``
+in the code (the sign of Eq. 13's ``-T_c`` term is discussed in :mod:`ecu_node.smc`).
 
 Choices the paper leaves open, each with the sentence that leaves it open:
 
+* What the law is made of. The paper gives the law of Eq. 13 (SMC) and then the reconstructed
+  dynamics of Eq. 16, and does not say how the two combine. Our choice: the law is Eq. 13 with
+  its wheel-side bracket ``J_w w_w' + b_w w_w + T_L`` (the rigid driveline beyond the motor)
+  replaced by the shaft torque of Eq. 16, ``k_s theta_s + b_s (x / (i_0 i_g) - w_w)``, so the law
+  sees the shaft's torsion; every other term, the surface and its gains are :mod:`ecu_node.smc`'s,
+  shared, so that case II and case III's motor laws differ by this model and the scheme.
 * ``theta_s`` "denotes the torsional displacement of the driveshaft"; it is not measured on the
   bus. An observer integrates its definition, ``theta_s' = x / (i_0 i_g) - w_w``, from the
   measured motor and wheel speeds (trapezoid between control steps), starting at the slip from
   the twist that carries the motor's torque then: ``k_s theta_s(0) = i_0 i_g (T_m - J_m x_d')``.
-* "the solution's x_k can be regarded as the control law for the motor": the GP-RK4 solution
-  of Eq. 16/18 over one step ``h`` from the measured speed, under the torque already on its way
-  to the motor, is the state the law of Eq. 13 is evaluated at (with ``theta_s`` and the surface
-  advanced by ``h`` too). ``h`` ("the step size") is the time a torque asked for now needs to
-  act: one CAN control period plus the motor's lag (``gp_smc.horizon_s``). Eq. 18 needs the
-  clutch torque over the step: it is extrapolated at its measured rate (low-passed, because it
-  arrives in 0.5 Nm steps), since the law then acts at ``t_k + h``; the wheel speed is held and
-  ``theta_s`` follows its rate at ``t_k``.
+* "the solution's x_k can be regarded as the control law for the motor": Eq. 16/18 is solved
+  from the measured speed over one step ``h`` ("where h is the step size") by the GP-RK4, and
+  the law of Eq. 13 is evaluated at that solution ``x(t_k + h)`` (with ``theta_s`` along its
+  rate, the surface, ``x_d`` and ``T_c`` at ``t_k + h`` too). ``h`` is one control period
+  (``gp_smc.step_s``, 2 ms); ``u_1`` over the step is the command in force, acting at once as in
+  Eq. 16 (which has no motor lag), ``T_c`` and ``w_w`` held.
 * The regulation coefficients ``lambda_k`` of Eq. 19: the group's own stage factors
   (:func:`ecu_node.gp_rk4.gp_rk4_scalar`).
+
+Not the paper's: with ``delay_compensation.enabled`` (:mod:`ecu_node.delay_compensation`, off
+by default, for case II's SMC alike) the solution spans the time a torque asked for now needs to
+act (a control period plus the motor's lag) under the motor torque in flight through its lag
+and the clutch torque along its trend. That, not the scheme, is what made GP-SMC lead SMC in an
+earlier version of this code; the README measures each part.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
+from ecu_node.delay_compensation import InFlight
 from ecu_node.gp_rk4 import gp_rk4_scalar
 from ecu_node.smc import MotorInputs, SmcParams, Surface, sliding_law, torque_limit
 
 
 @dataclass(frozen=True)
 class GpSmcParams:
-    smc: SmcParams  # the same surface, gains and nominal inertias as case II
+    smc: SmcParams  # the same surface, gains, nominal inertias and compensation as case II
     k_s: float  # Nm/rad, shaft stiffness (at the wheels)
     b_s: float  # Nm s/rad, shaft damping (at the wheels)
-    horizon: float  # s, the step h of Eq. 17-19
-    motor_lag: float  # s, the ECU's belief of the motor torque time constant
-    rate_filter: float  # s, low-pass time constant on the clutch torque's rate
+    step: float  # s, the step h of Eq. 17-19 (0: the law at the measured state)
+
+    @property
+    def horizon(self) -> float:
+        """How far the solution reaches: ``h``, or the compensation's horizon when it is on."""
+        comp = self.smc.compensation
+        return comp.horizon if comp.enabled else self.step
 
 
 @dataclass
@@ -57,28 +72,24 @@ class GpSlidingModeController:
 
     params: GpSmcParams
     surface: Surface = field(init=False)
+    flight: InFlight = field(init=False)
     theta_s: float = 0.0  # rad, observed shaft twist
-    t_m_model: float = 0.0  # Nm, motor torque believed to be acting now
-    t_cmd_prev: float = 0.0  # Nm, last command sent
     twist_rate_prev: float | None = None  # rad/s, x/(i0 ig) - w_w at the last step
-    t_c_prev: float | None = None  # Nm, the clutch torque input at the last step
-    t_c_rate: float = 0.0  # Nm/s, its filtered rate
-    locked_prev: bool = False
     s: float = 0.0
     x_pred: float = 0.0
     terms: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.surface = Surface(self.params.smc.surface)
+        self.flight = InFlight(self.params.smc.compensation)
 
     def reset(self, x0: float, x_d0: float, x_d_rate0: float, t_m_now: float) -> None:
         """A new slip phase: M0, the shaft twist that carries the motor torque, bumpless."""
         p, smc = self.params, self.params.smc
         self.surface.reset(x0, x_d0)
         self.theta_s = smc.ratio * (t_m_now - smc.j_m * x_d_rate0) / p.k_s
-        self.t_m_model = self.t_cmd_prev = t_m_now
+        self.flight.reset(t_m_now)
         self.twist_rate_prev = None
-        self.t_c_prev, self.t_c_rate, self.locked_prev = None, 0.0, False
         self.s = 0.0
 
     def shaft_torque(self, theta_s: float, x: float, w_w: float) -> float:
@@ -87,27 +98,17 @@ class GpSlidingModeController:
         return p.k_s * theta_s + p.b_s * (x / p.smc.ratio - w_w)
 
     def zeta(self, m: MotorInputs, theta_rate: float) -> Callable[[float, float], float]:
-        """Eq. 18's slope ``zeta(x, tau)`` over the horizon (tau from now), torque in flight."""
-        p, smc = self.params, self.params.smc
+        """Eq. 18's slope ``zeta(x, tau)`` over the step (tau from now), DBC sign of T_c."""
+        smc = self.params.smc
         j = smc.j_m + (smc.j_e if m.locked else 0.0)
-        lag = max(p.motor_lag, 1e-9)
-        t_m0, t_cmd, theta0, rate = self.t_m_model, self.t_cmd_prev, self.theta_s, self.t_c_rate
+        flight, theta0 = self.flight, self.theta_s
 
         def zeta(x: float, tau: float) -> float:
-            t_m = t_cmd + (t_m0 - t_cmd) * math.exp(-tau / lag)
             shaft = self.shaft_torque(theta0 + theta_rate * tau, x, m.w_w)
-            return (t_m - smc.b_m * x + m.t_c + rate * tau - shaft / smc.ratio) / j
+            return (flight.motor_torque(tau) - smc.b_m * x + flight.clutch_torque(m.t_c, tau)
+                    - shaft / smc.ratio) / j
 
         return zeta
-
-    def _update_rate(self, m: MotorInputs, dt: float) -> None:
-        """The clutch torque's rate, low-passed; restarted when the clutch locks or slips."""
-        if self.t_c_prev is None or m.locked != self.locked_prev or dt <= 0.0:
-            self.t_c_rate = 0.0
-        else:
-            raw = (m.t_c - self.t_c_prev) / dt
-            self.t_c_rate += dt / (self.params.rate_filter + dt) * (raw - self.t_c_rate)
-        self.t_c_prev, self.locked_prev = m.t_c, m.locked
 
     def step(self, m: MotorInputs, dt: float) -> float:
         p, smc = self.params, self.params.smc
@@ -115,7 +116,7 @@ class GpSlidingModeController:
         if self.twist_rate_prev is not None:  # the observer: trapezoid since the last step
             self.theta_s += 0.5 * dt * (self.twist_rate_prev + twist_rate)
         self.twist_rate_prev = twist_rate
-        self._update_rate(m, dt)
+        self.flight.observe(m.t_c, m.locked, dt)
         h = p.horizon
         x_pred = m.x
         if h > 0.0:
@@ -123,18 +124,13 @@ class GpSlidingModeController:
         theta_pred = self.theta_s + twist_rate * h
         shaft = self.shaft_torque(theta_pred, x_pred, m.w_w)
         ahead = replace(m, x=x_pred, x_d=m.x_d + m.x_d_rate * h, t=m.t + h,
-                        t_c=m.t_c + self.t_c_rate * h)
+                        t_c=self.flight.clutch_torque(m.t_c, h))
         u_raw, terms = sliding_law(smc, self.surface, ahead, shaft)
         limit = torque_limit(smc.t_max, smc.p_max, m.x)
         u = min(max(u_raw, -limit), limit)
-        self._update_torque_model(u, dt)
+        self.flight.commanded(u, dt)
         # .s is the surface at the measured state, as SMC's (the law used the one ahead)
         self.s, self.x_pred = self.surface.s(m.x, m.x_d, m.t), x_pred
         self.terms = {**terms, "s_ahead": terms["s"], "x_pred": x_pred,
                       "theta_s": self.theta_s, "saturated": float(u != u_raw)}
         return u
-
-    def _update_torque_model(self, u: float, dt: float) -> None:
-        decay = math.exp(-dt / max(self.params.motor_lag, 1e-9))
-        self.t_m_model = self.t_cmd_prev + (self.t_m_model - self.t_cmd_prev) * decay
-        self.t_cmd_prev = u

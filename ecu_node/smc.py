@@ -19,9 +19,23 @@ Choices the paper leaves open, each with the sentence that leaves it open:
   k (x(0) - x_d(0))``, so that ``S(0) = 0`` and there is no reaching phase; ``t`` is counted
   from the start of the slip; ``alpha`` is a gain in controllers.yaml. On ``S = 0`` the motor
   speed is ``x*(t) = x_d(t) + (x(0) - x_d(0)) exp(-alpha t)``: it leaves the speed it had and
-  merges into the drive cycle's.
+  merges into the drive cycle's. This M0 has the sign of ``x(0) - x_d(0)``: it is positive, as
+  the paper asks, only when the motor starts above its trajectory, and breaks "positive" when
+  it starts below (we keep ``S(0) = 0`` over the sign; the paper's bound of Eq. 9-10 is the
+  only place the sign enters).
+* What the Lagrange term amounts to here. The motor starts the slip within the driver model's
+  tracking error of its trajectory: M0 = +0.125 rad/s in the shipped scenario (cases II and
+  III alike). Eq. 13's ``-(J_m/k) M0 alpha exp(-alpha t)`` is then at most 0.33 Nm, and the
+  Lagrange function's share of the wheel-side bracket (``J_w w_w'`` on the surface) at most
+  13 Nm in case II (none in case III, whose bracket is the shaft torque). So the laws are, in
+  effect, a computed torque along the drive cycle (the feedforward terms) plus the boundary-
+  layer feedback ``chi theta(s)``, which near ``s = 0`` is a speed feedback of ``chi / sigma``
+  (up to 39 Nm in case II, 27 Nm in case III, over the slip and the lock blend); the Lagrange
+  function shapes little.
 * "d is the disturbance, and it contains the modeling error and parameter perturbation": the
-  paper gives no estimator, so ``d = 0`` and the switching term carries what the model misses.
+  paper gives no estimator, so ``d = 0`` and the switching term carries what the model misses,
+  among it what Eq. 3's nominal mu misses of the lining's (``T_c`` is the ECU's estimate,
+  :mod:`ecu_node.clutch_torque`).
 * ``w_w'`` of the wheel-side bracket is the wheel acceleration on the surface, ``x*' / (i_0
   i_g)`` (the rigid reading of the bracket, which is what makes it the rigid model); ``w_w`` is
   the measured vehicle speed over the wheel radius; ``T_L`` is Eq. 2 without its ``delta m
@@ -33,12 +47,18 @@ Choices the paper leaves open, each with the sentence that leaves it open:
   which is the one used here throughout.
 * Once the clutch is locked (the lock blend) the engine turns with the motor: ``J_m`` becomes
   ``J_m + J_e`` and ``T_c`` is Eq. 3's lock branch, the driving plate's input torque ``T_i``.
+
+Not the paper's: the delay compensation (:mod:`ecu_node.delay_compensation`, off by default),
+the same for case III's GP-SMC.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+from ecu_node.delay_compensation import CompensationParams, InFlight
 
 
 @dataclass(frozen=True)
@@ -64,6 +84,7 @@ class SmcParams:
     b_w: float  # Nm s/rad, tyre damping
     t_max: float  # Nm, motor torque limit
     p_max: float  # W, motor power limit
+    compensation: CompensationParams  # not the paper's (ecu_node.delay_compensation)
 
 
 @dataclass(frozen=True)
@@ -136,21 +157,39 @@ def sliding_law(p: SmcParams, surface: Surface, m: MotorInputs,
     return math.fsum(terms.values()), {**terms, "s": s}
 
 
+def rk4(f: Callable[[float, float], float], x: float, h: float) -> float:
+    """One classical RK4 step of ``x' = f(x, tau)`` from ``tau = 0`` (not the group-preserving
+    scheme of case III)."""
+    k1 = f(x, 0.0)
+    k2 = f(x + 0.5 * h * k1, 0.5 * h)
+    k3 = f(x + 0.5 * h * k2, 0.5 * h)
+    k4 = f(x + h * k3, h)
+    return x + h / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
+
+
 @dataclass
 class SlidingModeController:
-    """``step(inputs) -> T_m`` (Eq. 13, rigid wheel side) with ``.s`` and ``.terms``."""
+    """``step(inputs, dt) -> T_m`` (Eq. 13, rigid wheel side) with ``.s`` and ``.terms``.
+
+    With the delay compensation on (not the paper's, off by default), the law is evaluated at
+    the solution of its own rigid model, ``(J_m + J_w / (i_0 i_g)^2) x' = T_m + T_c - (b_w w_w
+    + T_L) / (i_0 i_g) - b_m x``, over the horizon under the torque in flight.
+    """
 
     params: SmcParams
     surface: Surface = field(init=False)
+    flight: InFlight = field(init=False)
     s: float = 0.0
     terms: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.surface = Surface(self.params.surface)
+        self.flight = InFlight(self.params.compensation)
 
-    def reset(self, x0: float, x_d0: float) -> None:
+    def reset(self, x0: float, x_d0: float, t_m_now: float = 0.0) -> None:
         """A new slip phase: M0 from the speeds it starts with."""
         self.surface.reset(x0, x_d0)
+        self.flight.reset(t_m_now)
         self.s = 0.0
 
     def wheel_side(self, m: MotorInputs) -> float:
@@ -159,11 +198,34 @@ class SlidingModeController:
         w_w_rate = self.surface.target_rate(m.x_d_rate, m.t) / p.ratio
         return p.j_w * w_w_rate + p.b_w * m.w_w + m.t_load
 
-    def step(self, m: MotorInputs) -> float:
+    def ahead(self, m: MotorInputs) -> MotorInputs:
+        """The inputs the law is evaluated at: now, or with the delay compensation the rigid
+        model's solution over its horizon."""
+        p, comp = self.params, self.params.compensation
+        if not comp.enabled or comp.horizon <= 0.0:
+            return m
+        j = p.j_m + (p.j_e if m.locked else 0.0) + p.j_w / p.ratio**2
+        flight, wheel = self.flight, (p.b_w * m.w_w + m.t_load) / p.ratio
+
+        def rate(x: float, tau: float) -> float:
+            return (flight.motor_torque(tau) - p.b_m * x + flight.clutch_torque(m.t_c, tau)
+                    - wheel) / j
+
+        h = comp.horizon
+        x = rk4(rate, m.x, h)
+        return replace(m, x=x, x_d=m.x_d + m.x_d_rate * h, t=m.t + h,
+                       t_c=flight.clutch_torque(m.t_c, h), w_w=m.w_w + (x - m.x) / p.ratio)
+
+    def step(self, m: MotorInputs, dt: float) -> float:
         p = self.params
-        u_raw, terms = sliding_law(p, self.surface, m, self.wheel_side(m))
+        self.flight.observe(m.t_c, m.locked, dt)
+        at = self.ahead(m)
+        u_raw, terms = sliding_law(p, self.surface, at, self.wheel_side(at))
         limit = torque_limit(p.t_max, p.p_max, m.x)
         u = min(max(u_raw, -limit), limit)
-        self.s = terms["s"]
-        self.terms = {**terms, "saturated": float(u != u_raw)}
+        self.flight.commanded(u, dt)
+        # .s is the surface at the measured state (the law may have used the one ahead)
+        self.s = self.surface.s(m.x, m.x_d, m.t)
+        self.terms = {**terms, "s_ahead": terms["s"], "x_ahead": at.x,
+                      "saturated": float(u != u_raw)}
         return u

@@ -3,7 +3,7 @@
 from collections.abc import Mapping
 from typing import Any
 
-from hevhil.config import Choice, Number
+from hevhil.config import Boolean, Choice, Number
 from hevhil.errors import ConfigError
 
 SCHEMA: dict[str, Any] = {
@@ -54,6 +54,10 @@ SCHEMA: dict[str, Any] = {
         "sigma_rad_s": Number("rad/s", 1e-6, 100),
     },
     "gp_smc": {
+        "step_s": Number("s", 0, 0.05),
+    },
+    "delay_compensation": {
+        "enabled": Boolean(),
         "horizon_s": Number("s", 0, 0.1),
         "rate_filter_s": Number("s", 0, 1),
     },

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from ecu_node.ecu import CASES, LIMITS, TABLE_4, CaseSpec, Ecu
+from ecu_node.ecu import CASES, LIMITS, CaseSpec, Ecu
 from ecu_node.mode_manager import Mode
 from hevhil.config import load_config
 from hevhil.errors import ConfigError
@@ -174,27 +174,50 @@ def slip_step(case: str, spec: CaseSpec | None = None) -> tuple[Ecu, dict[str, f
     return ecu, out
 
 
-def test_table_4_names_each_cases_laws() -> None:
-    assert TABLE_4 == {"I": CaseSpec("ems", "ems"), "II": CaseSpec("smc", "ems"),
-                       "III": CaseSpec("gp_smc", "fuzzy_pi")}
+@pytest.mark.parametrize(("case", "smc", "gp_smc", "fuzzy"), [
+    ("I", False, False, False), ("II", True, False, False), ("III", False, True, True)])
+def test_each_case_runs_the_laws_table_4_gives_it(case: str, smc: bool, gp_smc: bool,
+                                                  fuzzy: bool) -> None:
+    """Which controllers a slip of each case actually steps (Table 4: I none, II SMC, III
+    GP-SMC and the fuzzy PI)."""
+    ecu, _ = slip_step(case)
+    assert (bool(ecu.smc.terms), bool(ecu.gp_smc.terms), bool(ecu.fuzzy.terms)) == (
+        smc, gp_smc, fuzzy)
 
 
-def test_case_i_motor_and_engine_come_from_the_ems() -> None:
-    ecu, out = slip_step("I")
-    n = ecu.nominal
-    assert out["DriveMode"] == Mode.CLUTCH_SLIP
-    assert out["EngineTorqueReq"] == pytest.approx(ecu.ems.engine + n.engine_friction(900 * RPM))
-    demand = ecu.driver.demand / n.ratio
-    assert out["MotorTorqueReq"] == pytest.approx(demand - ecu._engine_model)
+MEASURED_T_C = {**CONFIG.controllers, "clutch_torque": {"source": "measured"}}
 
 
-def test_case_ii_engine_is_case_is_and_only_the_motor_law_differs() -> None:
+def test_case_ii_engine_is_case_is_and_its_motor_torque_is_eq_13_by_hand() -> None:
+    """0.2 s into a slip that began at 13.0 s with the motor at 1200 r/min and the bus at
+    19.6 km/h (the clutch torque -40 Nm as measured, to keep the sum short), Eq. 13 worked out
+    from the vehicle data, the drive cycle and the surface's gains, not from the code's terms."""
     _, out_i = slip_step("I")
-    ecu, out_ii = slip_step("II")
+    ecu = Ecu(CONFIG.vehicle, CONFIG.scenario, MEASURED_T_C, "II")
+    ecu.step(SLIPPING, 12.998)
+    ecu.modes.force(Mode.CLUTCH_SLIP, 13.0)
+    for k in range(101):
+        out_ii = ecu.step(SLIPPING, 13.0 + 0.002 * k)
     assert out_ii["EngineTorqueReq"] == out_i["EngineTorqueReq"]  # "still followed ... the EMS"
-    assert out_ii["MotorTorqueReq"] != pytest.approx(out_i["MotorTorqueReq"], abs=1.0)
-    eq_13 = [v for k, v in ecu.smc.terms.items() if k not in ("s", "saturated")]
-    assert len(eq_13) == 7 and out_ii["MotorTorqueReq"] == pytest.approx(sum(eq_13))
+    veh, gb, sf = CONFIG.vehicle, CONFIG.vehicle["gearbox"], CONFIG.controllers["surface"]
+    r_w, mass, ratio = veh["vehicle"]["wheel_radius"], veh["vehicle"]["mass"], gb["ratio"] * 4.9
+    k, alpha, chi, sigma = sf["k"], sf["alpha_per_s"], sf["chi_nm"], sf["sigma_rad_s"]
+    accel = (28.3 - 20.0) / 3.6 / 5.0  # the cycle's 13-18 s ramp [m/s^2]
+    x, t = 1200.0 * RPM, 0.2
+    x_d0, x_d = 20.0 / 3.6 / r_w * ratio, (20.0 / 3.6 + accel * t) / r_w * ratio
+    x_d_rate = accel / r_w * ratio
+    m0 = k * (x - x_d0)  # S(0) = 0
+    lagrange = m0 * math.exp(-alpha * t)
+    v = 19.6 / 3.6
+    road = (mass * 9.81 * 0.008 * math.tanh(v / 0.05) + 4.5 * 19.6**2 / 21.15) * r_w  # Eq. 2
+    j_w = 70.0 + mass * r_w**2
+    s = k * (x - x_d) - lagrange
+    u = (0.8 * x_d_rate  # J_m x_d'
+         - 0.8 / k * lagrange * alpha  # -(J_m/k) M0 alpha exp(-alpha t)
+         + 40.0  # -T_c
+         + (j_w * (x_d_rate - lagrange * alpha / k) / ratio + road) / ratio  # wheel side
+         - chi * s / (abs(s) + sigma))  # -chi theta(s)
+    assert out_ii["MotorTorqueReq"] == pytest.approx(u, rel=1e-9)
 
 
 def test_case_iii_engine_follows_the_driven_plate_speed_by_the_fuzzy_pi() -> None:

@@ -145,14 +145,28 @@ def params(**over: float) -> FuzzyPiParams:
     return FuzzyPiParams(**base)
 
 
-@pytest.mark.parametrize(("e", "de"), [(0.0, 0.0), (12.0, -80.0), (-25.0, 400.0), (50.0, 10.0)])
-def test_gains_are_eq_22_and_23_inverted(e: float, de: float) -> None:
-    p = params()
-    kp, ki, kp_n, ki_n = gains(p, e, de)
-    assert 0.0 <= kp_n <= 1.0 and 0.0 <= ki_n <= 1.0
-    assert_allclose((kp - p.kp_min) / (p.kp_max - p.kp_min), kp_n)  # Eq. 22
-    assert_allclose((ki - p.ki_min) / (p.ki_max - p.ki_min), ki_n)  # Eq. 23
-    assert (kp_n, ki_n) == infer(3.0 * e / p.e_full, 3.0 * de / p.de_full)
+# (e [rad/s], e-dot [rad/s^2]) -> (K_p, K_i), worked by hand from Tables 2 and 3 with e_full =
+# 30 rad/s and de_full = 300 rad/s^2 at the universe's edge (3), the output sets' peaks NB 0,
+# NS 0.25, ZO 0.5, PS 0.75, PB 1 and Eq. 22-23 solved for the gains (K_p in 2-10, K_i in 0-20):
+HAND_GAINS = [
+    # e ZO, e-dot ZO: Table 2 (ZO, ZO) = ZO, Table 3 (ZO, ZO) = ZO
+    (0.0, 0.0, 2.0 + 0.5 * 8.0, 0.5 * 20.0),
+    # e 10 -> 1 = PS, e-dot -100 -> -1 = NS: Table 2 (PS, NS) = ZO; Table 3 (PS, NS) = NS
+    (10.0, -100.0, 2.0 + 0.5 * 8.0, 0.25 * 20.0),
+    # e 5 -> 0.5 (ZO 0.5, PS 0.5), e-dot ZO: Table 2 ZO and PS -> 0.625; Table 3 ZO and NS
+    # -> 0.375
+    (5.0, 0.0, 2.0 + 0.625 * 8.0, 0.375 * 20.0),
+    # e 50 -> 5, past PB (the shoulder: PB 1), e-dot 10 -> 0.1 (ZO 0.9, PS 0.1): Table 2
+    # (PB, ZO) = PS, (PB, PS) = PB -> 0.775; Table 3 (PB, ZO) = NS, (PB, PS) = ZO -> 0.275
+    (50.0, 10.0, 2.0 + 0.775 * 8.0, 0.275 * 20.0),
+]
+
+
+@pytest.mark.parametrize(("e", "de", "kp", "ki"), HAND_GAINS)
+def test_gains_by_hand_from_the_tables_and_eq_22_23(e: float, de: float, kp: float,
+                                                    ki: float) -> None:
+    got_kp, got_ki, _, _ = gains(params(), e, de)
+    assert_allclose((got_kp, got_ki), (kp, ki), rtol=1e-12)
 
 
 def test_error_is_target_minus_measured() -> None:

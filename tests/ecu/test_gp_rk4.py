@@ -110,14 +110,25 @@ def test_scalar_scheme_is_fourth_order_on_eq_18() -> None:
 
 
 def test_regulation_coefficients_tend_to_eq_17s_points() -> None:
-    """lambda_{k,1} = tau / (1 - tau zeta_1 / (2 x_k)); all three -> (tau, tau, h) as h -> 0."""
+    """lambda_{k,1} = tau / (1 - tau zeta_1 / (2 x_k)); all three -> (tau, tau, h) as h -> 0.
+
+    Each stage point is ``x_k cay(z)`` with ``z = c g``, ``g`` a slope over the state
+    (``zeta / x``, corrected by ``1 - z^2 / 4``). To first order in ``z``, ``lambda / c - 1`` is
+    ``z_1 / 2`` for the first, ``-z_1 / 2`` for the second (the same size, the other sign) and
+    ``-z_2 + z_3 / 2 = tau (g_3 - g_2)``, of second order, for the third. The second-order
+    remainders here are about 0.5 h^2 (the slope's rate over the state: the motor torque's
+    9 rad/s sine), held below h^2."""
     zeta = motor_zeta(0.02)
     x = float(Y0[0])
-    for h in (0.1, 0.01, 0.001):
+    for h in (0.01, 0.001, 0.0001):
         _, lam = gp_rk4_scalar(x, zeta, 0.0, h)
         tau = h / 2
-        assert_allclose(lam[0], tau / (1.0 - tau * zeta(x, 0.0) / (2.0 * x)), rtol=1e-10)
-        assert_allclose(np.array(lam) / np.array([tau, tau, h]), 1.0, atol=2.0 * h)
+        # (rounding: lambda is (point - x) / zeta, a difference of about z x, z ~ h zeta / x)
+        assert_allclose(lam[0], tau / (1.0 - tau * zeta(x, 0.0) / (2.0 * x)), rtol=1e-9)
+        dev = np.array(lam) / np.array([tau, tau, h]) - 1.0
+        assert abs(dev[0]) == pytest.approx(tau * abs(zeta(x, 0.0)) / (2.0 * abs(x)), rel=h)
+        assert abs(dev[1] + dev[0]) <= h * h
+        assert abs(dev[2]) <= h * h
 
 
 def test_zero_state_and_oversized_steps_are_rejected() -> None:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from ecu_node.delay_compensation import CompensationParams
 from ecu_node.gp_smc import GpSlidingModeController, GpSmcParams
 from ecu_node.smc import (
     MotorInputs,
@@ -31,16 +32,19 @@ DT = 0.002
 SURFACE = SurfaceParams(k=1.0, alpha=3.33, chi=150.0, sigma=1.0)
 
 
-def smc_params(**over: float) -> SmcParams:
+def compensation(enabled: bool) -> CompensationParams:
+    return CompensationParams(enabled=enabled, horizon=0.007, motor_lag=0.005, rate_filter=0.02)
+
+
+def smc_params(compensated: bool = False, **over: float) -> SmcParams:
     base = dict(surface=SURFACE, j_m=J_M, j_e=J_E, j_w=J_WHEEL, ratio=RATIO, b_m=0.0, b_w=0.0,
-                t_max=850.0, p_max=95e3)
+                t_max=850.0, p_max=95e3, compensation=compensation(compensated))
     base.update(over)
     return SmcParams(**base)
 
 
-def gp_params(horizon: float = 0.007, **over: float) -> GpSmcParams:
-    return GpSmcParams(smc=smc_params(**over), k_s=K_S, b_s=B_S, horizon=horizon,
-                       motor_lag=0.005, rate_filter=0.02)
+def gp_params(step: float = DT, compensated: bool = False, **over: float) -> GpSmcParams:
+    return GpSmcParams(smc=smc_params(compensated, **over), k_s=K_S, b_s=B_S, step=step)
 
 
 def road_torque(v: float) -> float:
@@ -76,7 +80,7 @@ def test_every_term_of_eq_13() -> None:
     smc = SlidingModeController(p)
     smc.reset(121.0, 120.0)  # M0 = 1 rad/s
     m = inputs(121.4, 0.2, t_c=-95.0, w_w=10.9, t_load=700.0)
-    u = smc.step(m)
+    u = smc.step(m, DT)
     k, alpha, chi, sigma = SURFACE.k, SURFACE.alpha, SURFACE.chi, SURFACE.sigma
     lagrange = 1.0 * math.exp(-alpha * 0.2)  # M0 exp(-alpha t)
     x_star_rate = m.x_d_rate - lagrange * alpha / k
@@ -99,7 +103,7 @@ def test_every_term_of_eq_13() -> None:
 def test_locked_the_engine_turns_with_the_motor() -> None:
     smc = SlidingModeController(smc_params())
     smc.reset(121.0, 120.0)
-    free, locked = (smc.step(inputs(121.0, 0.1, locked=flag)) for flag in (False, True))
+    free, locked = (smc.step(inputs(121.0, 0.1, locked=flag), DT) for flag in (False, True))
     rate = inputs(121.0, 0.1).x_d_rate - math.exp(-SURFACE.alpha * 0.1) * SURFACE.alpha
     assert locked - free == pytest.approx(J_E * rate, rel=1e-9)
 
@@ -116,7 +120,7 @@ def test_smc_never_exceeds_the_motor_limits() -> None:
     smc.reset(100.0, 120.0)
     for k in range(200):
         m = inputs(100.0 + 0.1 * k, k * DT, t_c=-600.0)
-        u = smc.step(m)
+        u = smc.step(m, DT)
         assert abs(u) <= torque_limit(300.0, 36e3, m.x) + 1e-9
     assert smc.terms["saturated"] == 1.0
 
@@ -184,7 +188,7 @@ def run(controller: SlidingModeController | GpSlidingModeController, plant: Driv
     if isinstance(controller, GpSlidingModeController):
         controller.reset(plant.x, 120.0, x_d_rate, plant.t_m)
     else:
-        controller.reset(plant.x, 120.0)
+        controller.reset(plant.x, 120.0, plant.t_m)
     log: dict[str, list[float]] = {"s": [], "jerk_a": [], "x": [], "theta_error": []}
     for k in range(round(seconds / DT)):
         t = k * DT
@@ -195,7 +199,7 @@ def run(controller: SlidingModeController | GpSlidingModeController, plant: Driv
             u = controller.step(m, DT)
             log["theta_error"].append(controller.theta_s - plant.theta)
         else:
-            u = controller.step(m)
+            u = controller.step(m, DT)
         log["jerk_a"].append(plant.advance(u, t_c, DT))
         log["s"].append(controller.s)
         log["x"].append(plant.x)
@@ -221,13 +225,13 @@ def test_gp_smc_observer_follows_the_shaft_twist() -> None:
     assert np.max(twist) < 5.0  # of ~4500 Nm carried
 
 
-def test_gp_smc_without_horizon_is_eq_13_with_the_shaft_of_eq_16() -> None:
-    gp = GpSlidingModeController(gp_params(horizon=0.0))
+def test_gp_smc_without_a_step_is_eq_13_with_the_shaft_of_eq_16() -> None:
+    gp = GpSlidingModeController(gp_params(step=0.0))
     gp.reset(121.0, 120.0, 10.0, 380.0)
     smc = SlidingModeController(smc_params())
     smc.reset(121.0, 120.0)
     m = inputs(121.2, 0.0)
-    u_gp, u_smc = gp.step(m, DT), smc.step(m)
+    u_gp, u_smc = gp.step(m, DT), smc.step(m, DT)
     shaft = K_S * gp.theta_s + B_S * (m.x / RATIO - m.w_w)
     assert gp.terms["wheel side"] == pytest.approx(shaft / RATIO, rel=1e-12)
     same = ("J_m x_d'", "-(J_m/k) M0 alpha exp(-alpha t)", "b_m x", "-T_c", "-d",
@@ -236,48 +240,102 @@ def test_gp_smc_without_horizon_is_eq_13_with_the_shaft_of_eq_16() -> None:
     assert u_gp - u_smc == pytest.approx(gp.terms["wheel side"] - smc.terms["wheel side"])
 
 
-def test_gp_smc_state_is_the_solution_of_eq_16_over_the_step() -> None:
-    """The state the law is evaluated at is x(t + h) of Eq. 16/18 under the torque in flight:
-    checked against a fine classical RK4 of the same equation (one 7 ms group-preserving step
-    against 7000 small ones: the motor's 5 ms lag inside the step costs it 4e-4 rad/s)."""
-    p = gp_params(horizon=0.007)
-    gp = GpSlidingModeController(p)
+def fine_rk4(f, x: float, h: float, n: int = 7000) -> float:  # noqa: ANN001
+    """The reference: classical RK4 at a step n times finer (not the scheme under test)."""
+    dt = h / n
+    for i in range(n):
+        tau = i * dt
+        k1 = f(tau, x)
+        k2 = f(tau + dt / 2, x + dt / 2 * k1)
+        k3 = f(tau + dt / 2, x + dt / 2 * k2)
+        k4 = f(tau + dt, x + dt * k3)
+        x += dt * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+    return x
+
+
+def eq_16_step(compensated: bool, t_c_rate: float = 0.0) -> tuple[GpSlidingModeController,
+                                                                   MotorInputs, float, float]:
+    """One GP-SMC step after a command of 450 Nm, the motor still at 380 Nm."""
+    gp = GpSlidingModeController(gp_params(compensated=compensated))
     gp.reset(121.0, 120.0, 10.0, 380.0)
-    gp.t_cmd_prev = 450.0  # a new command on its way through the 5 ms lag
+    gp.flight.t_cmd_prev = 450.0  # a new command on its way (through the 5 ms lag, if modelled)
     m = inputs(121.0, 0.05, w_w=10.97)
     gp.twist_rate_prev = m.x / RATIO - m.w_w  # no observer update inside this step
     rate = m.x / RATIO - m.w_w
     theta0 = gp.theta_s + rate * DT  # the observer's trapezoid over the last step
+    gp.flight.t_c_prev, gp.flight.t_c_rate = m.t_c, t_c_rate  # the clutch torque's trend
     gp.step(m, DT)
+    return gp, m, theta0, rate
+
+
+def test_gp_smc_state_is_the_solution_of_eq_16_over_its_step() -> None:
+    """By default the law is evaluated at x(t + h), h = 2 ms, of Eq. 16/18 as printed: u_1 the
+    command in force (450 Nm, acting at once), T_c held. Against a fine classical RK4."""
+    gp, m, theta0, rate = eq_16_step(compensated=False, t_c_rate=500.0)
+
+    def f(tau: float, x: float) -> float:
+        shaft = K_S * (theta0 + rate * tau) + B_S * (x / RATIO - m.w_w)
+        return (450.0 + m.t_c - shaft / RATIO) / J_M
+
+    x = fine_rk4(f, m.x, DT)
+    assert abs(x - m.x) > 1e-3  # the step moves the speed ...
+    assert gp.x_pred == pytest.approx(x, abs=1e-9)  # ... and the scheme follows it (O(h^5))
+    assert gp.terms["-T_c"] == -m.t_c  # held: no trend without the compensation
+
+
+def test_with_the_delay_compensation_the_solution_spans_the_torque_in_flight() -> None:
+    """On (not the paper's): over 7 ms, the motor torque through its 5 ms lag, the clutch
+    torque along its trend. One 7 ms group-preserving step against 7000 small ones: the lag
+    inside the step costs it 4e-4 rad/s."""
+    gp, m, theta0, rate = eq_16_step(compensated=True, t_c_rate=500.0)
 
     def f(tau: float, x: float) -> float:
         t_m = 450.0 + (380.0 - 450.0) * math.exp(-tau / 0.005)
         shaft = K_S * (theta0 + rate * tau) + B_S * (x / RATIO - m.w_w)
-        return (t_m + m.t_c - shaft / RATIO) / J_M
+        return (t_m + m.t_c + gp.flight.t_c_rate * tau - shaft / RATIO) / J_M
 
-    x, n = m.x, 7000
-    h = 0.007 / n
-    for i in range(n):
-        tau = i * h
-        k1 = f(tau, x)
-        k2 = f(tau + h / 2, x + h / 2 * k1)
-        k3 = f(tau + h / 2, x + h / 2 * k2)
-        k4 = f(tau + h, x + h * k3)
-        x += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
-    assert abs(x - m.x) > 0.3  # the step moves the speed ...
-    assert gp.x_pred == pytest.approx(x, abs=1e-3)  # ... and the scheme follows it
+    assert gp.flight.t_c_rate == pytest.approx(500.0 * 0.02 / 0.022)  # filtered: no new rate
+    assert gp.x_pred == pytest.approx(fine_rk4(f, m.x, 0.007), abs=1e-3)
+    assert gp.terms["-T_c"] == pytest.approx(-(m.t_c + gp.flight.t_c_rate * 0.007))
+
+
+def test_compensated_smc_is_eq_13_at_its_rigid_models_solution() -> None:
+    """Case II with the same compensation: the rigid model of Eq. 13 with the motor torque
+    through its lag has a closed-form solution, x(h) = x + [(u + T_c - T_L / i) h + (T_m0 - u)
+    lag (1 - exp(-h / lag))] / (J_m + J_w / i^2) (b_m = b_w = 0, T_c constant)."""
+    smc = SlidingModeController(smc_params(compensated=True))
+    smc.reset(121.0, 120.0, t_m_now=380.0)
+    smc.flight.t_cmd_prev = 450.0
+    m = inputs(121.0, 0.05, t_c=-60.0)
+    smc.step(m, DT)  # first step: the trend starts at zero
+    h, lag, j = 0.007, 0.005, J_M + J_WHEEL / RATIO**2
+    x_h = m.x + ((450.0 - 60.0 - m.t_load / RATIO) * h
+                 + (380.0 - 450.0) * lag * (1.0 - math.exp(-h / lag))) / j
+    # RK4 on a right-hand side that does not depend on x is Simpson's rule: its error is
+    # h^5 / 2880 |f| at most, f = (T_m0 - u) / (lag^4 j) exp(-tau / lag)
+    simpson = h**5 / 2880.0 * 70.0 / (lag**4 * j)
+    assert smc.terms["x_ahead"] == pytest.approx(x_h, abs=simpson)
+    assert abs(smc.terms["x_ahead"] - x_h) > 0.1 * simpson  # (the bound is not loose)
+    off = SlidingModeController(smc_params())
+    off.reset(121.0, 120.0, t_m_now=380.0)
+    off.step(m, DT)
+    assert off.terms["x_ahead"] == m.x  # off: the law of the state now, as Eq. 13 is printed
 
 
 def test_gp_smc_holds_the_surface_closer_than_smc_on_a_compliant_driveline() -> None:
     """Same surface, gains and plant (compliant shaft, 5 ms motor lag, 2 ms sampling, the
-    clutch's kiss, ramp and sign flip): GP-SMC's |S| (of the measured state) and the vehicle's
-    jerk are smaller. Measured: |S| 0.37 against 0.71, jerk 0.54 against 0.69 m/s^3."""
-    smc = run(SlidingModeController(smc_params()), balanced_driveline())
-    gp = run(GpSlidingModeController(gp_params()), balanced_driveline())
-    assert np.max(np.abs(gp["s"])) < 0.6 * np.max(np.abs(smc["s"]))
-    jerk_smc = np.max(np.abs(np.diff(smc["jerk_a"]) / DT))
-    jerk_gp = np.max(np.abs(np.diff(gp["jerk_a"]) / DT))
-    assert jerk_gp < 0.85 * jerk_smc, (jerk_gp, jerk_smc)
+    clutch's kiss, ramp and sign flip), both without the delay compensation and both with it:
+    GP-SMC's |S| (of the measured state) and the vehicle's jerk are smaller. Measured: off,
+    |S| 0.65 against 0.71, jerk 0.64 against 0.69 m/s^3; on, |S| 0.37 against 0.50, jerk 0.53
+    against 0.62: the compensation helps both laws, and GP-SMC more."""
+    for compensated, s_ratio, jerk_ratio in ((False, 0.95, 0.95), (True, 0.8, 0.9)):
+        smc = run(SlidingModeController(smc_params(compensated)), balanced_driveline())
+        gp = run(GpSlidingModeController(gp_params(compensated=compensated)),
+                 balanced_driveline())
+        assert np.max(np.abs(gp["s"])) < s_ratio * np.max(np.abs(smc["s"])), compensated
+        jerk_smc = np.max(np.abs(np.diff(smc["jerk_a"]) / DT))
+        jerk_gp = np.max(np.abs(np.diff(gp["jerk_a"]) / DT))
+        assert jerk_gp < jerk_ratio * jerk_smc, (compensated, jerk_gp, jerk_smc)
 
 
 def test_both_laws_share_the_surface_from_the_calibration() -> None:
@@ -288,7 +346,8 @@ def test_both_laws_share_the_surface_from_the_calibration() -> None:
     config = load_config("config")
     cal = calibrate(nominal_from_config(config.vehicle, config.scenario), config.scenario,
                     config.controllers)
-    assert cal.gp_smc.smc is cal.smc  # k, alpha, chi, sigma and the nominal model: one object
+    assert cal.gp_smc.smc is cal.smc  # k, alpha, chi, sigma, the nominal model and the delay
+    assert not cal.smc.compensation.enabled  # compensation: one object; off by default
     assert replace(cal.smc.surface) == SurfaceParams(
         k=config.controllers["surface"]["k"], alpha=config.controllers["surface"]["alpha_per_s"],
         chi=config.controllers["surface"]["chi_nm"],
