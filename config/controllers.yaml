@@ -89,6 +89,7 @@ gp_smc:                       # Eq. 16-19: the compliant-shaft model and the gro
   step_s: 0.002               # s: the step h of Eq. 17-19, one control period: Eq. 16 solved
                               # from the measured speed to the next control instant, where the
                               # law is evaluated (0: at the measured state, no forward solution).
+  scheme: group_preserving    # Eq. 17-19's GP-RK4; classical_rk4 to measure what it changes.
 
 delay_compensation:           # NOT the paper's: both motor laws (II and III) alike; off, the
   enabled: false              # default. On: each law is evaluated where its own model (II

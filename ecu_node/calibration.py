@@ -76,7 +76,7 @@ def calibrate(n: Nominal, scenario: Mapping[str, Any], c: Mapping[str, Any]) -> 
         clutch_torque_source=c["clutch_torque"]["source"],
         smc=smc,
         gp_smc=GpSmcParams(smc=smc, k_s=n.shaft_stiffness, b_s=n.shaft_damping,
-                           step=c["gp_smc"]["step_s"]),
+                           step=c["gp_smc"]["step_s"], scheme=c["gp_smc"]["scheme"]),
         fuzzy=FuzzyPiParams(kp_min=fz["kp_min"], kp_max=fz["kp_max"], ki_min=fz["ki_min"],
                             ki_max=fz["ki_max"], e_full=fz["e_full_scale_rad_s"],
                             de_full=fz["de_full_scale_rad_s2"], de_filter=fz["de_filter_s"],

@@ -33,7 +33,9 @@ Choices the paper leaves open, each with the sentence that leaves it open:
   (``gp_smc.step_s``, 2 ms); ``u_1`` over the step is the command in force, acting at once as in
   Eq. 16 (which has no motor lag), ``T_c`` and ``w_w`` held.
 * The regulation coefficients ``lambda_k`` of Eq. 19: the group's own stage factors
-  (:func:`ecu_node.gp_rk4.gp_rk4_scalar`).
+  (:func:`ecu_node.gp_rk4.gp_rk4_scalar`). ``gp_smc.scheme: classical_rk4`` solves the same
+  step by classical RK4 instead, to measure what the group-preserving scheme itself changes
+  (over one step of a few ms of this smooth scalar equation: nothing the metrics show).
 
 Not the paper's: with ``delay_compensation.enabled`` (:mod:`ecu_node.delay_compensation`, off
 by default, for case II's SMC alike) the solution spans the time a torque asked for now needs to
@@ -49,7 +51,9 @@ from dataclasses import dataclass, field, replace
 
 from ecu_node.delay_compensation import InFlight
 from ecu_node.gp_rk4 import gp_rk4_scalar
-from ecu_node.smc import MotorInputs, SmcParams, Surface, sliding_law, torque_limit
+from ecu_node.smc import MotorInputs, SmcParams, Surface, rk4, sliding_law, torque_limit
+
+SCHEMES = ("group_preserving", "classical_rk4")
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,7 @@ class GpSmcParams:
     k_s: float  # Nm/rad, shaft stiffness (at the wheels)
     b_s: float  # Nm s/rad, shaft damping (at the wheels)
     step: float  # s, the step h of Eq. 17-19 (0: the law at the measured state)
+    scheme: str = "group_preserving"  # or "classical_rk4" (one of SCHEMES)
 
     @property
     def horizon(self) -> float:
@@ -119,7 +124,9 @@ class GpSlidingModeController:
         self.flight.observe(m.t_c, m.locked, dt)
         h = p.horizon
         x_pred = m.x
-        if h > 0.0:
+        if h > 0.0 and p.scheme == "classical_rk4":
+            x_pred = rk4(self.zeta(m, twist_rate), m.x, h)
+        elif h > 0.0:
             x_pred, _ = gp_rk4_scalar(m.x, self.zeta(m, twist_rate), 0.0, h)
         theta_pred = self.theta_s + twist_rate * h
         shaft = self.shaft_torque(theta_pred, x_pred, m.w_w)

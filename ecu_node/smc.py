@@ -158,8 +158,8 @@ def sliding_law(p: SmcParams, surface: Surface, m: MotorInputs,
 
 
 def rk4(f: Callable[[float, float], float], x: float, h: float) -> float:
-    """One classical RK4 step of ``x' = f(x, tau)`` from ``tau = 0`` (not the group-preserving
-    scheme of case III)."""
+    """One classical RK4 step of ``x' = f(x, tau)`` from ``tau = 0``: the compensated SMC's
+    forward model, and GP-SMC's with ``gp_smc.scheme: classical_rk4``."""
     k1 = f(x, 0.0)
     k2 = f(x + 0.5 * h * k1, 0.5 * h)
     k3 = f(x + 0.5 * h * k2, 0.5 * h)

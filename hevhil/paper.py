@@ -28,19 +28,22 @@ METRIC_COLUMNS = (
     ("max_jerk", "max jerk (m/s^3)"),
     ("max_velocity_error_pct", "max velocity error (%)"),
 )
-# Section 4's text (case I unless named): the slip from 13.62 s to 15.69 s, "the driven plate
-# speed was immediately reduced by about 89 r/min" (43 r/min in case II), "a negative torque
-# (-98.7 Nm)", "the motor torque decreased to 100 Nm". (The text also gives case II's max jerk
-# as 7.65 m/s^3, Table 5 as 8.65; the table's figure is used.)
+# Section 4's text (case I unless named): "the mode transition occurred around 13.62 s" and
+# "Until 15.69 s later, the clutch was completely engaged and in a locked state" (so its slip
+# lasts at most the 2.07 s between the two: the transition may begin before the plates touch),
+# "the driven plate speed was immediately reduced by about 89 r/min" (43 r/min in case II), "a
+# negative torque (-98.7 Nm) on the output shaft of the engine", "the motor torque decreased to
+# 100 Nm". (The text also gives case II's max jerk as 7.65 m/s^3, Table 5 as 8.65; the table's
+# figure is used.)
 OBSERVABLES = {
-    "I": {"slip_start_s": 13.62, "slip_end_s": 15.69, "slip_duration_s": 15.69 - 13.62,
+    "I": {"mode_transition_s": 13.62, "lock_s": 15.69, "slip_duration_s": 15.69 - 13.62,
           "driven_plate_dip_rpm": 89.0, "clutch_torque_at_slip_start_nm": -98.7,
           "motor_torque_after_lock_nm": 100.0},
     "II": {"driven_plate_dip_rpm": 43.0},
     "III": {},
 }
 OBSERVABLE_COLUMNS = (
-    ("slip_duration_s", "slip (s)"),
+    ("slip_duration_s", "slip (s; paper: mode transition to lock)"),
     ("driven_plate_dip_rpm", "driven-plate dip (r/min)"),
     ("clutch_torque_at_slip_start_nm", "clutch torque at the dip (Nm)"),
     ("motor_torque_after_lock_nm", "motor torque after lock (Nm)"),

@@ -4,7 +4,8 @@ The paper: "A Novel Coordinated Control Strategy for Parallel Hybrid Electric Ve
 Clutch Slipping Process", Applied Sciences 2022, 12(16), 8317. Its Figs. 10-12 show, per case,
 both machines' speeds and torques; Fig. 13 the three cases' jerks.
 
-Per case, `case_figure` stacks five panels over the transition, the engagement shaded in each:
+Per case, `case_figure` stacks five panels over the transition, the slip (the metrics' window)
+and the 0.5 s after the lock (reported apart) shaded in each:
 engine and motor (driven-plate) speeds [r/min]; the driven plate's speed below its trend from
 before the slip (the paper's "driven plate speed was immediately reduced by about 89 r/min",
 as hevhil.metrics measures it); engine, motor and clutch torques [Nm]; the clutch state; the
@@ -55,8 +56,11 @@ def _window(t: np.ndarray, slip: tuple[float, float]) -> tuple[float, float]:
 
 
 def _shade(ax, slip: tuple[float, float], label: bool = True) -> None:  # noqa: ANN001
+    """The slip (the metrics' window) and the after-lock window the metrics report apart."""
     if not math.isnan(slip[0]):
-        ax.axvspan(*slip, color="tab:blue", alpha=0.12, label="engagement" if label else None)
+        ax.axvspan(*slip, color="tab:blue", alpha=0.12, label="slip (t1-t2)" if label else None)
+        ax.axvspan(slip[1], slip[1] + metrics.AFTER_LOCK_S, color="tab:grey", alpha=0.1,
+                   label="after the lock (reported apart)" if label else None)
 
 
 def _torques(trace: Mapping[str, np.ndarray]) -> list[tuple[np.ndarray, str]]:
@@ -108,7 +112,8 @@ def case_figure(trace: Mapping[str, np.ndarray], case: str, path: Path, source: 
         ax.legend(loc="upper left", fontsize="small", ncols=2 if i != 3 else 1)
     axes[0].set_xlim(*_window(t, slip))
     fig.suptitle(f"Case {case} ({CASE_NAMES.get(case, case)}): EV to hybrid transition\n"
-                 f"{source}; shaded: the engagement (first contact to lock)", fontsize="medium")
+                 f"{source}; shaded: the slip (first contact to lock) and the "
+                 f"{metrics.AFTER_LOCK_S:g} s after the lock", fontsize="medium")
     fig.savefig(path, dpi=DPI)
     return path
 
@@ -155,7 +160,7 @@ def jerk_figure(traces: Mapping[str, Mapping[str, np.ndarray]], path: Path,
                     label=f"case {case} ({CASE_NAMES.get(case, case)})")
             if not math.isnan(slip[0]):
                 ax.axvspan(*slip, color=CASE_COLOURS.get(case), alpha=0.08,
-                           label=f"case {case} engagement")
+                           label=f"case {case} slip")
         _limits(ax, max((c[6] for c in shown), default=0.0))
         ax.set_ylabel("vehicle jerk [m/s$^3$]")
         ax.grid(True, alpha=0.3)

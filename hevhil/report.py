@@ -3,8 +3,10 @@
 The paper: "A Novel Coordinated Control Strategy for Parallel Hybrid Electric Vehicles during
 Clutch Slipping Process", Applied Sciences 2022, 12(16), 8317. The report holds its Table 5 and
 ours, the ratios II/I and III/II of both, the observables its Section 4 reports, and, in
-process, what separates case III from case II: each of the paper's two novelties on its own
-(case II with the fuzzy-PI engine; case II with the GP-SMC motor).
+process, three sets of further runs: what separates case III from case II (each of the paper's
+two novelties on its own on top of case II, and case III without GP-SMC's forward step or with
+a classical RK4 for it); the delay compensation, not the paper's, on both motor laws; the
+clutch torque measured instead of estimated.
 
 By default the cases run in process (`hevhil.simulate`, DBC-quantised, in parallel worker
 processes, with a progress bar). `--from-log FILE ...` takes the traces from recorded frames
@@ -17,10 +19,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -46,11 +49,6 @@ from hevhil.recording import read_log
 
 CASES = ("I", "II", "III")
 DEFAULT_OUT = Path("report")
-# Each novelty alone on top of case II: (label, case on the bus, motor law, engine law)
-ABLATIONS = (
-    ("II + fuzzy-PI engine", "II", "smc", "fuzzy_pi"),
-    ("II + GP-SMC motor", "II", "gp_smc", "ems"),
-)
 
 
 class ReportError(HevhilError, ValueError):
@@ -100,25 +98,78 @@ def run_report(args: argparse.Namespace) -> int:
 
 @dataclass(frozen=True)
 class Run:
-    """One in-process run: a case, or an ablation (a case label with other laws)."""
+    """One in-process run: a case, or a variant of one (other laws, other controller settings).
+
+    ``settings`` are ``(section, key, value)`` of controllers.yaml to change.
+    """
 
     label: str
     case: str
     motor: str | None = None
     engine: str | None = None
+    settings: tuple[tuple[str, str, object], ...] = ()
+
+
+AFTER_LOCK_COLUMNS = (
+    ("max_jerk_after_lock", "max jerk after the lock (m/s^3)"),
+    ("max_velocity_error_after_lock_pct", "velocity error after the lock (%)"),
+    ("max_velocity_error_abs_pct", "absolute velocity error over the slip (%)"),
+)
+COMPENSATED = (("delay_compensation", "enabled", True),)
+MEASURED = (("clutch_torque", "source", "measured"),)
+# (title, what the section says, the runs beside cases II and III)
+VARIANTS = (
+    ("What separates case III from case II",
+     "Case II and case III share the surface (k, alpha, chi, sigma), the plant, the drive "
+     "cycle, the clutch schedule and the EMS. Each of the paper's two novelties is added to "
+     "case II on its own; then case III without GP-SMC's forward step (the law of Eq. 13 "
+     "with Eq. 16's shaft at the measured state) and with a classical RK4 for the GP-RK4:",
+     (Run("II + fuzzy-PI engine", "II", "smc", "fuzzy_pi"),
+      Run("II + GP-SMC motor", "II", "gp_smc", "ems"),
+      Run("III, GP-SMC at h = 0", "III", settings=(("gp_smc", "step_s", 0.0),)),
+      Run("III, classical RK4", "III", settings=(("gp_smc", "scheme", "classical_rk4"),)))),
+    ("Delay compensation (not the paper's), both motor laws alike",
+     "The motor law evaluated where its own model puts the motor when a torque asked for now "
+     "acts (2 ms period + 5 ms motor lag), under the torque in flight and the clutch torque's "
+     "trend (delay_compensation.enabled):",
+     (Run("II + delay compensation", "II", settings=COMPENSATED),
+      Run("III + delay compensation", "III", settings=COMPENSATED))),
+    ("Clutch torque: estimated from Eq. 3 (default) or measured",
+     "The motor laws' T_c from the ECU's own clamp-force command (default) or the plant's "
+     "ClutchTorque from the bus (clutch_torque.source: measured):",
+     (Run("II, T_c measured", "II", settings=MEASURED),
+      Run("III, T_c measured", "III", settings=MEASURED))),
+)
+
+
+VARIANT_EXTRA = {VARIANTS[2][0]: (("clutch_torque_error_rms_nm", "T_c error rms (Nm)"),
+                                  ("clutch_torque_error_max_nm", "T_c error max (Nm)"))}
 
 
 def runs_to_make(ablations: bool) -> list[Run]:
     cases = [Run(case, case) for case in CASES]
-    return cases + ([Run(*a) for a in ABLATIONS] if ablations else [])
+    return cases + ([run for _, _, runs in VARIANTS for run in runs] if ablations else [])
+
+
+def run_config(config: Config, run: Run) -> Config:
+    """``config`` with the run's controller settings changed."""
+    if not run.settings:
+        return config
+    controllers = {name: dict(section) for name, section in config.controllers.items()}
+    for section, key, value in run.settings:
+        controllers[section][key] = value
+    return replace(config, controllers=controllers)
 
 
 def _simulate_run(config: Config, run: Run, duration_s: float | None) -> CaseResult:
-    from ecu_node.ecu import CaseSpec
+    from ecu_node.ecu import TABLE_4, CaseSpec
     from hevhil.simulate import simulate
 
-    spec = None if run.motor is None else CaseSpec(run.motor, run.engine or "ems")
-    result = simulate(config, run.case, duration_s=duration_s, spec=spec)
+    spec = None
+    if run.motor is not None or run.engine is not None:
+        base = TABLE_4[run.case]
+        spec = CaseSpec(run.motor or base.motor, run.engine or base.engine)
+    result = simulate(run_config(config, run), run.case, duration_s=duration_s, spec=spec)
     return CaseResult(run.label, result.metrics, result.trace, "in-process simulation")
 
 
@@ -229,7 +280,15 @@ def markdown(results: Sequence[CaseResult], ablations: Sequence[CaseResult] = ()
                            for key, _ in OBSERVABLE_COLUMNS)] for r in results]
     lines += ["## The paper's other observables (its Section 4)", "",
               *_table(obs_head, obs_rows), ""]
-    lines += _ablation_lines(results, ablations)
+    after_head = ["case", *(title for _, title in AFTER_LOCK_COLUMNS)]
+    after_rows = [[r.case, *(_fmt(r.metrics.get(key, math.nan)) for key, _ in AFTER_LOCK_COLUMNS)]
+                  for r in results]
+    lines += ["## After the lock, and the absolute velocity error", "",
+              "Not the slipping process: the jerk and the engagement's own velocity error over "
+              f"the {metrics.AFTER_LOCK_S:g} s after t2 (the locked driveline's first swing; in "
+              "II and III the ECU's hand-over to the EMS), and the absolute velocity error "
+              "|e| / v_target over the slip:", "", *_table(after_head, after_rows), ""]
+    lines += _variant_lines(results, ablations)
     limits = ", ".join(f"{v:g} m/s^3 ({k})" for k, v in metrics.COMFORT_LIMITS.items())
     sources = "; ".join(dict.fromkeys(r.source for r in results))
     lines += [f"Source: {sources}. hevhil {__version__}, "
@@ -241,37 +300,28 @@ def markdown(results: Sequence[CaseResult], ablations: Sequence[CaseResult] = ()
               f"{metrics.JERK_CUTOFF_HZ:g} Hz (2nd-order Butterworth, zero phase), then "
               "differentiated; its largest from t1 to t2. Velocity error: the largest "
               "|e(t) - e(t1)| / v_target from t1 to t2, e = v - v_target (the error the "
-              "engagement adds; the absolute |e| / v_target beside it). After the lock: the "
-              f"same over the {metrics.AFTER_LOCK_S:g} s after t2 (the locked driveline's "
-              "first swing and the ECU's hand-over to the EMS).", ""]
+              "engagement adds).", ""]
     return "\n".join(lines)
 
 
-def _ablation_lines(results: Sequence[CaseResult], ablations: Sequence[CaseResult]) -> list[str]:
-    by_label = {r.case: r for r in results}
+def _variant_lines(results: Sequence[CaseResult], ablations: Sequence[CaseResult]) -> list[str]:
+    """One table per VARIANTS section: its runs beside cases II and III, changes against II."""
+    by_label = {r.case: r for r in (*results, *ablations)}
     if not ablations or "II" not in by_label or "III" not in by_label:
         return []
     base = by_label["II"].metrics
-    runs = [("II", "SMC", "EMS", by_label["II"])]
-    runs += [(a.case, *_laws(a.case), a) for a in ablations]
-    runs.append(("III", "GP-SMC", "fuzzy-PI", by_label["III"]))
-    head = ["run", "motor", "engine",
-            *(f"{title} (vs II)" for _, title in METRIC_COLUMNS)]
-    rows = [[label, motor, engine,
-             *(f"{_fmt(r.metrics[key])} ({_change(r.metrics[key], base[key])})"
-               for key, _ in METRIC_COLUMNS)] for label, motor, engine, r in runs]
-    return ["## What separates case III from case II", "",
-            "Case II and case III share the surface (k, alpha, chi, sigma), the plant, the "
-            "drive cycle, the clutch schedule and the EMS; each of the paper's two novelties "
-            "is added to case II on its own:", "", *_table(head, rows), ""]
-
-
-def _laws(label: str) -> tuple[str, str]:
-    for name, _, motor, engine in ABLATIONS:
-        if name == label:
-            return ({"smc": "SMC", "gp_smc": "GP-SMC"}[motor],
-                    {"ems": "EMS", "fuzzy_pi": "fuzzy-PI"}[engine])
-    return "?", "?"
+    lines: list[str] = []
+    for title, text, runs in VARIANTS:
+        shown = ["II", *(run.label for run in runs if run.case == "II"), "III",
+                 *(run.label for run in runs if run.case == "III")]
+        columns = [*METRIC_COLUMNS, *(VARIANT_EXTRA.get(title, ()))]
+        head = ["run", *(f"{name} (vs II)" for _, name in columns)]
+        rows = [[label, *(f"{_fmt(by_label[label].metrics.get(key, math.nan))} "
+                          f"({_change(by_label[label].metrics.get(key, math.nan), base[key])})"
+                          for key, _ in columns)]
+                for label in shown if label in by_label]
+        lines += [f"## {title}", "", text, "", *_table(head, rows), ""]
+    return lines
 
 
 def _change(value: float, base: float) -> str:

@@ -55,6 +55,7 @@ SCHEMA: dict[str, Any] = {
     },
     "gp_smc": {
         "step_s": Number("s", 0, 0.05),
+        "scheme": Choice("group_preserving", "classical_rk4"),
     },
     "delay_compensation": {
         "enabled": Boolean(),

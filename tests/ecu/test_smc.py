@@ -283,6 +283,18 @@ def test_gp_smc_state_is_the_solution_of_eq_16_over_its_step() -> None:
     assert gp.terms["-T_c"] == -m.t_c  # held: no trend without the compensation
 
 
+def test_the_group_preserving_and_the_classical_scheme_agree_over_the_step() -> None:
+    """Both are fourth order: over a 2 ms step of this smooth scalar equation they differ by
+    less than a nanoradian per second, so the scheme cannot be what separates the cases."""
+    gp = GpSlidingModeController(gp_params())
+    classical = GpSlidingModeController(replace(gp_params(), scheme="classical_rk4"))
+    m = inputs(121.0, 0.05, w_w=10.97)
+    for law in (gp, classical):
+        law.reset(121.0, 120.0, 10.0, 450.0)
+        law.step(m, DT)
+    assert gp.x_pred != m.x and abs(gp.x_pred - classical.x_pred) < 1e-9
+
+
 def test_with_the_delay_compensation_the_solution_spans_the_torque_in_flight() -> None:
     """On (not the paper's): over 7 ms, the motor torque through its 5 ms lag, the clutch
     torque along its trend. One 7 ms group-preserving step against 7000 small ones: the lag

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from hevhil.paper import METRIC_COLUMNS, OBSERVABLE_COLUMNS, PAPER_RATIOS, TABLE5
+from hevhil.report import VARIANTS
 
 pytestmark = pytest.mark.slow
 DURATION_S = 18.0  # covers every case's slip (about 13.6-14.7 s) and the 3 s after lock-up
@@ -62,9 +63,18 @@ def test_markdown_has_the_ratios_observables_and_ablations(report: Path) -> None
     observed = section(text, "The paper's other observables (its Section 4)")
     assert all(title in observed[0] for _, title in OBSERVABLE_COLUMNS)
     assert "/ 89 |" in observed[2] and "/ -98.7 |" in observed[2]  # case I, the paper's text
-    runs = [line.split("|")[1].strip() for line in
-            section(text, "What separates case III from case II")[2:]]
-    assert runs == ["II", "II + fuzzy-PI engine", "II + GP-SMC motor", "III"]
+    runs = {title: [line.split("|")[1].strip() for line in section(text, title)[2:]]
+            for title, _, _ in VARIANTS}
+    assert runs == {
+        "What separates case III from case II": [
+            "II", "II + fuzzy-PI engine", "II + GP-SMC motor", "III", "III, GP-SMC at h = 0",
+            "III, classical RK4"],
+        "Delay compensation (not the paper's), both motor laws alike": [
+            "II", "II + delay compensation", "III", "III + delay compensation"],
+        "Clutch torque: estimated from Eq. 3 (default) or measured": [
+            "II", "II, T_c measured", "III", "III, T_c measured"]}
+    after = section(text, "After the lock, and the absolute velocity error")
+    assert [line.split("|")[1].strip() for line in after[2:]] == ["I", "II", "III"]
 
 
 def test_json_holds_ours_beside_the_papers(report: Path) -> None:
@@ -77,7 +87,10 @@ def test_json_holds_ours_beside_the_papers(report: Path) -> None:
         assert 13.0 < entry["hevhil"]["slip_start_s"] < entry["hevhil"]["slip_end_s"] < DURATION_S
     assert table["ratios"]["paper"] == PAPER_RATIOS
     assert sorted(table["ratios"]["hevhil"]) == ["II/I", "III/II"]
-    assert sorted(table["ablations"]) == ["II + GP-SMC motor", "II + fuzzy-PI engine"]
+    assert sorted(table["ablations"]) == sorted(run.label for _, _, runs in VARIANTS
+                                                for run in runs)
+    for label, entry in table["ablations"].items():  # every variant ran through its slip
+        assert 13.0 < entry["slip_start_s"] < entry["slip_end_s"] < DURATION_S, label
 
 
 @pytest.mark.parametrize("name", ["case_I.png", "case_II.png", "case_III.png",
