@@ -5,10 +5,11 @@ A law can allow for that by evaluating itself at the state its model predicts fo
 what is already on its way: the motor torque asked for before, through the motor's nominal
 first-order lag, and the clutch torque's trend. The paper describes no such thing: its Eq. 13
 is a law of the state now, and its GP-SMC solves Eq. 16 forward by its step ``h`` (Eq. 17-19),
-with ``u_1`` acting at once (Eq. 16 has no motor lag). Measured here, this compensation is what
-gave the GP-SMC of an earlier version its lead over the SMC, not the group-preserving scheme
-(a classical RK4 in its place changed no figure in six digits). So it is one option for both
-laws alike (``delay_compensation.enabled`` in controllers.yaml): when it is on, SMC (case II)
+with ``u_1`` acting at once (Eq. 16 has no motor lag). It is not to be credited to the
+group-preserving scheme either: a classical RK4 in the GP-RK4's place changes no figure in nine
+digits, with or without it (README, "What separates case III from case II", measures both).
+So it is one option for both laws alike (``delay_compensation.enabled`` in controllers.yaml,
+off by default; case II is never left without what case III has): when it is on, SMC (case II)
 evaluates Eq. 13 at its own rigid model's solution over the horizon and GP-SMC (case III)
 solves Eq. 16 over the same horizon instead of its step ``h``, both under the torque in flight
 and the clutch torque extrapolated along its trend.

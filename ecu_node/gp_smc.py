@@ -40,8 +40,8 @@ Choices the paper leaves open, each with the sentence that leaves it open:
 Not the paper's: with ``delay_compensation.enabled`` (:mod:`ecu_node.delay_compensation`, off
 by default, for case II's SMC alike) the solution spans the time a torque asked for now needs to
 act (a control period plus the motor's lag) under the motor torque in flight through its lag
-and the clutch torque along its trend. That, not the scheme, is what made GP-SMC lead SMC in an
-earlier version of this code; the README measures each part.
+and the clutch torque along its trend. What it gains is its own, not the scheme's (a classical
+RK4 for the GP-RK4 changes no figure in nine digits); the README measures each part.
 """
 
 from __future__ import annotations
