@@ -20,7 +20,10 @@ III    GP-SMC (Eq. 16-19)                          fuzzy-adaptive PI on the engi
 The clutch force follows one fixed schedule in every case (Table 4 names no clutch control).
 Outside the slip all cases run the same code: EV on the motor, the engine started to idle by
 the starter and its idle governor, and after the lock the EMS's split. An optional active
-driveline damper (``anti_jerk``, not in the paper) is off by default.
+driveline damper (``anti_jerk``, not in the paper) is off by default, and so is the delay
+compensation of the motor laws (:mod:`ecu_node.delay_compensation`, not in the paper, the same
+for cases II and III). The motor laws' clutch torque is Eq. 3 on the ECU's own clamp-force
+command (:mod:`ecu_node.clutch_torque`), not a measurement.
 """
 
 from __future__ import annotations
