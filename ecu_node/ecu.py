@@ -20,7 +20,10 @@ III    GP-SMC (Eq. 16-19)                          fuzzy-adaptive PI on the engi
 The clutch force follows one fixed schedule in every case (Table 4 names no clutch control).
 Outside the slip all cases run the same code: EV on the motor, the engine started to idle by
 the starter and its idle governor, and after the lock the EMS's split. An optional active
-driveline damper (``anti_jerk``, not in the paper) is off by default.
+driveline damper (``anti_jerk``, not in the paper) is off by default, and so is the delay
+compensation of the motor laws (:mod:`ecu_node.delay_compensation`, not in the paper, the same
+for cases II and III). The motor laws' clutch torque is Eq. 3 on the ECU's own clamp-force
+command (:mod:`ecu_node.clutch_torque`), not a measurement.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from typing import Any
 
 from ecu_node.anti_jerk import ActiveDamper
 from ecu_node.calibration import calibrate, idle_governor
+from ecu_node.clutch_torque import ClutchTorqueEstimate
 from ecu_node.drive_cycle import DriveCycle
 from ecu_node.driver import Driver
 from ecu_node.ems import Ems
@@ -114,6 +118,8 @@ class Ecu:
         self.gp_smc = GpSlidingModeController(cal.gp_smc)
         self.fuzzy = FuzzyPI(cal.fuzzy)
         self.damper = ActiveDamper(cal.anti_jerk["gain_nm_s_per_rad"], cal.anti_jerk["filter_s"])
+        self.clutch = ClutchTorqueEstimate(cal.clutch_model)
+        self.t_c = 0.0  # Nm, the clutch torque the motor laws take (Eq. 3; DBC sign)
         self.mode = Mode.EV
         self._t_prev: float | None = None
         self._cmd = Cmd()
@@ -128,6 +134,7 @@ class Ecu:
     def step(self, measurements: Mapping[str, float], t: float) -> dict[str, float]:
         dt = CONTROL_PERIOD if self._t_prev is None or t <= self._t_prev else t - self._t_prev
         self._t_prev = t
+        self.clutch.advance(self._cmd.force, dt)  # the force asked for over the last step
         m = self._read(measurements)
         self._valid = m is not None
         inputs = (ModeInputs(0.0, 0.0, 0, plant_valid=False) if m is None else
@@ -142,6 +149,7 @@ class Ecu:
         v_ref, a_ref = self.cycle.target(t)
         demand = self.driver.step(m.v, v_ref, a_ref, dt) / self.nominal.ratio  # at the motor
         self._track_engine(dt)
+        self.t_c = self._clutch_torque(m)
         cmd = self._command(mode, m, t, dt, demand, v_ref, a_ref)
         n = self.nominal
         motor = cmd.motor
@@ -174,6 +182,7 @@ class Ecu:
         self.modes.force(mode, t)
         self.mode = Mode(mode)
         self._cmd = Cmd(force=self.cal.clutch.max_force if mode == Mode.HYBRID else 0.0)
+        self.clutch.force = self._cmd.force
 
     # -- per mode -------------------------------------------------------------------------
     def _command(self, mode: Mode, m: Meas, t: float, dt: float, demand: float,
@@ -245,26 +254,33 @@ class Ecu:
                    force=force, ignition=True)
 
     # -- the motor laws -------------------------------------------------------------------
-    def _motor_law(self, m: Meas, t: float, v_ref: float, a_ref: float, dt: float) -> float:
-        """Case II/III motor torque on the surface of Eq. 12 (t from the slip's start).
+    def _clutch_torque(self, m: Meas) -> float:
+        """Eq. 3's T_c as the ECU knows it (:mod:`ecu_node.clutch_torque`).
 
-        While the clutch slips, T_c is the measured clutch torque. Locked, the clutch passes
-        the driving plate's input torque (Eq. 3, T_i): the engine's net torque, as the ECU's
-        model of it (the request through the engine's lag), not the measured clutch torque,
-        which then moves with the motor torque at once (cancelling it would close a fast loop
-        through the clutch).
+        Locked, the clutch passes the driving plate's input torque (Eq. 3, T_i): the engine's
+        net torque, as the ECU's model of it (the request through the engine's lag), whichever
+        the source; a measured clutch torque then moves with the motor torque at once
+        (cancelling it would close a fast loop through the clutch). Slipping, Eq. 3 on the
+        ECU's own clamp-force command (``estimate``, the default) or the bus's ClutchTorque
+        (``measured``).
         """
+        if self.cal.clutch_torque_source == "measured" and m.clutch_state != CLUTCH_LOCKED:
+            return m.t_c
+        return self.clutch.torque(m.clutch_state, m.w_e, m.w_m, self._engine_model)
+
+    def _motor_law(self, m: Meas, t: float, v_ref: float, a_ref: float, dt: float) -> float:
+        """Case II/III motor torque on the surface of Eq. 12 (t from the slip's start)."""
         n = self.nominal
         locked = m.clutch_state == CLUTCH_LOCKED
         inputs = MotorInputs(x=m.w_m, x_d=v_ref / n.r_w * n.ratio,
                              x_d_rate=a_ref / n.r_w * n.ratio, t=t - self._slip_t0,
-                             t_c=self._engine_model if locked else m.t_c, w_w=m.v / n.r_w,
+                             t_c=self.t_c, w_w=m.v / n.r_w,
                              t_load=n.road_torque(m.v), locked=locked)
         if self.spec.motor == "gp_smc":
             u = self.gp_smc.step(inputs, dt)
             self._s = self.gp_smc.s
         else:
-            u = self.smc.step(inputs)
+            u = self.smc.step(inputs, dt)
             self._s = self.smc.s
         return u
 
@@ -277,7 +293,7 @@ class Ecu:
             self._slip_t0 = t
             v_ref, a_ref = self.cycle.target(t)
             x_d, x_d_rate = v_ref / n.r_w * n.ratio, a_ref / n.r_w * n.ratio
-            self.smc.reset(m.w_m, x_d)
+            self.smc.reset(m.w_m, x_d, self._cmd.motor)
             self.gp_smc.reset(m.w_m, x_d, x_d_rate, self._cmd.motor)
             self.fuzzy.reset()
             self.ems.start_hybrid(self._engine_net)  # from the idle governor's torque

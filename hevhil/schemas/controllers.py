@@ -3,7 +3,7 @@
 from collections.abc import Mapping
 from typing import Any
 
-from hevhil.config import Number
+from hevhil.config import Boolean, Choice, Number
 from hevhil.errors import ConfigError
 
 SCHEMA: dict[str, Any] = {
@@ -44,6 +44,9 @@ SCHEMA: dict[str, Any] = {
         "ramp_rate_n_per_s": Number("N/s", 1, 1e6),
         "lock_rate_n_per_s": Number("N/s", 1, 1e7),
     },
+    "clutch_torque": {
+        "source": Choice("estimate", "measured"),
+    },
     "surface": {
         "k": Number("", 1e-6, 1e6),
         "alpha_per_s": Number("1/s", 1e-3, 1000),
@@ -51,6 +54,11 @@ SCHEMA: dict[str, Any] = {
         "sigma_rad_s": Number("rad/s", 1e-6, 100),
     },
     "gp_smc": {
+        "step_s": Number("s", 0, 0.05),
+        "scheme": Choice("group_preserving", "classical_rk4"),
+    },
+    "delay_compensation": {
+        "enabled": Boolean(),
         "horizon_s": Number("s", 0, 0.1),
         "rate_filter_s": Number("s", 0, 1),
     },
