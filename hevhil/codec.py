@@ -28,13 +28,9 @@ from collections.abc import Mapping
 import can
 from cantools.database.can import Message, Signal
 
-from hevhil.dbc import Dbc
+from hevhil.dbc import COUNTER, CRC, PROTOCOL_SIGNALS, STEP, Dbc
 from hevhil.errors import HevhilError
-from hevhil.receiver import COUNTER_MODULO, MessageState
-
-COUNTER, CRC, STEP = "AliveCounter", "CRC", "Step"
-STEP_MODULO = 256
-_PROTOCOL_SIGNALS = {COUNTER, CRC, STEP}
+from hevhil.receiver import MessageState
 
 
 def _crc8_table(poly: int = 0x2F) -> tuple[int, ...]:
@@ -70,9 +66,11 @@ class Encoder:
         self.message: Message = dbc.message(message_name)
         self.data_id = dbc.data_id[message_name]
         self.counter = 0
-        self.saturated: Counter = Counter()
-        self._has_step = any(s.name == STEP for s in self.message.signals)
-        self._app_signals = [s for s in self.message.signals if s.name not in _PROTOCOL_SIGNALS]
+        self.saturated: Counter[str] = Counter()
+        self._has_step = dbc.has_step(message_name)
+        self._counter_modulo, self._step_modulo = dbc.counter_modulo, dbc.step_modulo
+        app = dbc.app_signals(message_name)
+        self._app_signals = [s for s in self.message.signals if s.name in app]
 
     @property
     def signal_names(self) -> list[str]:
@@ -87,10 +85,10 @@ class Encoder:
         if self._has_step:
             if step is None:
                 raise EncodeError(f'message "{self.message.name}" needs a Step, got None')
-            values[STEP] = step % STEP_MODULO
+            values[STEP] = step % self._step_modulo
         data = bytearray(self.message.encode(values, strict=False))  # checked in _value
         data[0] = profile2_crc(data, self.data_id)
-        self.counter = (self.counter + 1) % COUNTER_MODULO
+        self.counter = (self.counter + 1) % self._counter_modulo
         return can.Message(arbitration_id=self.message.frame_id, data=data,
                            is_extended_id=False, dlc=self.message.length)
 
@@ -111,15 +109,21 @@ class Encoder:
 
 
 class Decoder:
-    """Receives the messages of one node: checks every frame and keeps per-message state."""
+    """The one frame pipeline: every frame a node or a tool judges goes through `decode`.
 
-    def __init__(self, dbc: Dbc, node: str, start_ns: int = 0) -> None:
+    `node` names the receiver: it accepts the messages the DBC has it receive and counts its
+    own as "own_frame". Without a node (the monitor, a log being read) every DBC message is
+    accepted. Either way each frame gets the same checks and per-message state."""
+
+    def __init__(self, dbc: Dbc, node: str | None = None, start_ns: int = 0) -> None:
         self.node = node
-        self.ignored: Counter = Counter()
-        self._own = {m.frame_id for m in dbc.sent_by(node)}
-        self._messages = {m.frame_id: m for m in dbc.received_by(node)}
+        self.ignored: Counter[str] = Counter()
+        received = dbc.db.messages if node is None else dbc.received_by(node)
+        self._own = set() if node is None else {m.frame_id for m in dbc.sent_by(node)}
+        self._messages = {m.frame_id: m for m in received}
         self._data_id = {m.frame_id: dbc.data_id[m.name] for m in self._messages.values()}
-        self.states = {m.name: MessageState(m.name, dbc.cycle_ns(m.name), start_ns)
+        self.states = {m.name: MessageState(m.name, dbc.cycle_ns(m.name), dbc.counter_modulo,
+                                            start_ns)
                        for m in self._messages.values()}
         self.last: dict[str, dict[str, float]] = {}
         # Per-message signal facts hoisted out of the per-frame checks (same arithmetic).
@@ -183,11 +187,12 @@ _Check = tuple[str, frozenset | None, float, float, float, float]
 
 
 def _signal_checks(message: Message) -> list[_Check]:
-    """(name, value table or None, scale, offset, low, high) per signal, as _raw_problem uses."""
+    """(name, value table or None, scale, offset, low, high) per signal: a range end plus half
+    a raw step still rounds to the end, so it is in range."""
     checks = []
     for signal in message.signals:
         table = (frozenset(signal.choices) if signal.choices and
-                 signal.name not in _PROTOCOL_SIGNALS else None)
+                 signal.name not in PROTOCOL_SIGNALS else None)
         half_step = abs(float(signal.scale)) / 2
         checks.append((signal.name, table, signal.scale, signal.offset,
                        float(signal.minimum) - half_step, float(signal.maximum) + half_step))
@@ -196,7 +201,8 @@ def _signal_checks(message: Message) -> list[_Check]:
 
 def _checked_physical(checks: list[_Check], raw: Mapping[str, float]
                       ) -> tuple[dict[str, float], str | None]:
-    """_raw_problem and _physical of every signal in one pass (the decode hot path)."""
+    """Physical values, or the first problem ('value_table', 'range'), in one pass (raw is
+    cantools' decode with scaling=False: whole counts). An integer scale keeps an int."""
     values: dict[str, float] = {}
     for name, table, scale, offset, low, high in checks:
         value = int(raw[name])
@@ -206,32 +212,8 @@ def _checked_physical(checks: list[_Check], raw: Mapping[str, float]
         physical = int(physical) if isinstance(physical, int) else float(physical)
         if not low <= physical <= high:
             return values, "range"
-        # the stored value is _physical(raw), which differs from the checked one only
-        # when cantools hands back a non-int raw (it does not with scaling=False)
-        raw_value = raw[name]
-        if raw_value is not value and raw_value != value:
-            physical = raw_value * scale + offset
-            physical = int(physical) if isinstance(physical, int) else float(physical)
         values[name] = physical
     return values, None
-
-
-def _raw_problem(message: Message, raw: Mapping[str, float]) -> str | None:
-    """'range' or 'value_table' when a raw value is outside the DBC's promise, else None."""
-    for signal in message.signals:
-        value = int(raw[signal.name])
-        if signal.choices and signal.name not in _PROTOCOL_SIGNALS and value not in signal.choices:
-            return "value_table"
-        physical = _physical(signal, value)
-        half_step = abs(float(signal.scale)) / 2
-        if not float(signal.minimum) - half_step <= physical <= float(signal.maximum) + half_step:
-            return "range"
-    return None
-
-
-def _physical(signal: Signal, raw: float) -> float:
-    value = raw * signal.scale + signal.offset
-    return int(value) if isinstance(value, int) else float(value)
 
 
 def roundtrip(encoder: Encoder, decoder: Decoder, signals: Mapping[str, float],

@@ -2,7 +2,7 @@
 
 The faults sit exactly where a real bus puts them: between the sender's encoder
 and the receiver's decoder. Each encoded frame is kept back for `delay_steps`
-control steps (2 ms each, the DBC cycle time at which the link is called) and
+control steps (the DBC's control period, at which the link is called) and
 then decoded with the arrival time, so the receiver's E2E counter and timeout
 checks see what a late frame on CAN would give them. A lost frame is never
 decoded: the receiver keeps its last good values and its counter check counts
@@ -24,16 +24,15 @@ import numpy as np
 
 from hevhil.codec import Decoder
 from hevhil.dbc import Dbc, load_dbc
-from hevhil.link import CONTROL_PERIOD_NS, Link
-
-CONTROL_PERIOD_MS = CONTROL_PERIOD_NS / 1e6
+from hevhil.link import Link
 
 
-def delay_steps(delay_ms: float) -> int:
-    """One-way delay [ms] as whole 2 ms control steps (round half up: 1 ms -> 1 step)."""
+def delay_steps(delay_ms: float, period_ns: int) -> int:
+    """One-way delay [ms] as whole control steps of `period_ns` (round half up: with 2 ms
+    steps, 1 ms -> 1 step)."""
     if delay_ms < 0:
         raise ValueError(f"delay_ms must be >= 0, got {delay_ms!r}")
-    return int(delay_ms / CONTROL_PERIOD_MS + 0.5)
+    return int(delay_ms / (period_ns / 1e6) + 0.5)
 
 
 class FaultyChannel:
@@ -44,12 +43,12 @@ class FaultyChannel:
     what `Link` folds into the receiver's view.
     """
 
-    def __init__(self, decoder: Decoder, delay_steps: int, loss: float,
+    def __init__(self, decoder: Decoder, delay_ns: int, loss: float,
                  rng: np.random.Generator) -> None:
         if not 0.0 <= loss <= 1.0:
             raise ValueError(f"loss must be a share between 0 and 1, got {loss!r}")
         self.decoder = decoder
-        self.delay_ns = delay_steps * CONTROL_PERIOD_NS
+        self.delay_ns = delay_ns
         self.loss = loss
         self.sent = 0
         self.dropped = 0
@@ -81,12 +80,12 @@ class FaultLink(Link):
                  seed: int | Sequence[int] = 0) -> None:
         super().__init__(dbc)
         self.delay_ms = delay_ms
-        self.delay_steps = delay_steps(delay_ms)
+        self.delay_steps = delay_steps(delay_ms, self.period_ns)
+        delay_ns = self.delay_steps * self.period_ns
         to_ecu, to_plant = np.random.SeedSequence(seed).spawn(2)
         # Link decodes through these two attributes; the channels wrap its decoders
-        self._ecu_rx = FaultyChannel(self._ecu_rx, self.delay_steps, loss,
-                                     np.random.default_rng(to_ecu))
-        self._plant_rx = FaultyChannel(self._plant_rx, self.delay_steps, loss,
+        self._ecu_rx = FaultyChannel(self._ecu_rx, delay_ns, loss, np.random.default_rng(to_ecu))
+        self._plant_rx = FaultyChannel(self._plant_rx, delay_ns, loss,
                                        np.random.default_rng(to_plant))
 
     @classmethod
@@ -95,7 +94,7 @@ class FaultLink(Link):
 
     @property
     def applied_delay_ms(self) -> float:
-        return self.delay_steps * CONTROL_PERIOD_MS
+        return self.delay_steps * self.period_ns / 1e6
 
     def counts(self) -> dict[str, int]:
         """Frames sent and dropped per direction (for the sweep's table)."""

@@ -15,8 +15,8 @@ from __future__ import annotations
 import argparse
 import collections
 import json
+import logging
 import os
-import sys
 import time
 from collections.abc import Iterable
 from pathlib import Path
@@ -30,9 +30,10 @@ from hevhil.clock import Pacer
 from hevhil.dbc import Dbc, load_dbc
 from hevhil.errors import BusError, ConfigError
 from hevhil.inbox import Inbox
-from hevhil.inject_plan import Plan, Step, copy_frame, corrupt, forge, load_plan
+from hevhil.inject_plan import Plan, Step, StepActions, load_plan
 
-TICK_NS = 1_000_000
+TICK_NS = 1_000_000  # the injector's own pace
+log = logging.getLogger(__name__)
 TAIL_S = 0.2  # keep watching a little after the last step
 MIN_CYCLES = 5  # a message's rate is given for windows at least this many of its cycles long
 
@@ -63,7 +64,7 @@ class Injector:
         self._arrivals: dict[int, list[float]] = collections.defaultdict(list)
         self._mine: collections.Counter = collections.Counter()  # (id, data) sent, not yet seen
         self._late: list[tuple[float, can.Message, int]] = []
-        self._frozen: dict[int, float] = {}
+        self._actions = StepActions(plan, dbc, on_bus=True)
         self._by_id = {m.frame_id: m for m in dbc.db.messages}
         self._t0_ns = 0
         self.t0_unix = 0.0
@@ -101,22 +102,15 @@ class Injector:
                 self._react(msg, t_frame)
 
     def _react(self, msg: can.Message, t_s: float) -> None:
-        message = self._by_id[msg.arbitration_id]
-        data_id = self.dbc.data_id[message.name]
+        name = self._by_id[msg.arbitration_id].name
         for step in self.plan.steps:
-            if not step.active(t_s) or step.args.get("message") != message.name:
+            if not step.active(t_s) or step.args.get("message") != name:
                 continue
-            if step.action == "delay":
-                self._late.append((t_s + step.args["delay_ms"] / 1000.0, copy_frame(msg),
-                                   step.index))
-            elif step.action == "corrupt":
-                self._send(corrupt(msg, step.args["what"], message, data_id, step.args["bit"]),
-                           step.index)
-            elif step.action == "freeze":
-                value = self._frozen.setdefault(step.index, float(message.decode(
-                    bytes(msg.data), decode_choices=False)[step.args["signal"]]))
-                self._send(forge(msg, message, data_id, step.args["signal"], value, True),
-                           step.index)
+            effect = self._actions.apply(step, msg)
+            if effect.late is not None:
+                self._late.append((t_s + effect.delay_ms / 1000.0, effect.late, step.index))
+            if effect.frame is not None:
+                self._send(effect.frame, step.index)
 
     def _burst(self, step: Step, t_s: float) -> None:
         """Catch up to rate_hz x elapsed frames (a late tick sends a bigger burst)."""
@@ -192,8 +186,8 @@ def run_inject(args: argparse.Namespace) -> int:
     bus, description = hbus.open_bus(args, [m.frame_id for m in dbc.db.messages])
     inbox = Inbox()
     notifier = can.Notifier(bus, [inbox], timeout=0.05)
-    print(f"inject: bus {description}; plan {plan.path}: {len(plan.steps)} steps, "
-          f"{plan.end:g} s", file=sys.stderr, flush=True)
+    log.info("bus %s; plan %s: %d steps, %g s", description, plan.path, len(plan.steps),
+             plan.end)
     injector = Injector(plan, dbc, bus, inbox, target)
     try:
         if args.wait_for:
@@ -215,7 +209,7 @@ def _await_first(inbox: Inbox, frame_id: int, timeout_s: float) -> None:
     while (remaining := deadline - time.monotonic()) > 0:
         item = inbox.get(remaining)
         if item is not None and item[1].arbitration_id == frame_id:
-            print("inject: armed frame seen, plan started", file=sys.stderr, flush=True)
+            log.info("armed frame seen, plan started")
             return
     raise BusError(f"inject: no frame 0x{frame_id:03X} within {timeout_s:g} s (--wait-for)")
 

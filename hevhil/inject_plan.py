@@ -16,27 +16,30 @@ simulated time for a node's in-line hook). Where a step can run is honest about 
     junk     non-CAN datagrams (udp_multicast only)         refused
 
 Errors are one-line ConfigErrors naming the file and the step, before anything runs.
+`StepActions.apply` is the one dispatcher of the per-frame actions for both sides; only
+what is done with its `Effect` differs (the injector sends extra frames, the hook hands the
+node what it sees).
 """
 
 from __future__ import annotations
 
+import copy
+import random
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import can
-from cantools.autosar import apply_profile2_crc
-from cantools.database.can import Message
 
+from hevhil.codec import profile2_crc
 from hevhil.config import Choice, Integer, Number, read_yaml, validate
-from hevhil.dbc import Dbc
+from hevhil.dbc import COUNTER, PROTOCOL_SIGNALS, STEP, Dbc
 from hevhil.errors import ConfigError
 
 ACTIONS = ("drop", "delay", "corrupt", "freeze", "flood", "junk")
 BUS_ACTIONS = frozenset({"delay", "corrupt", "freeze", "flood", "junk"})
 INLINE_ACTIONS = frozenset({"drop", "delay", "corrupt", "freeze"})
 CORRUPTIONS = ("crc", "counter", "bit", "data_id")
-PROTOCOL = ("CRC", "AliveCounter", "Step")
 COUNTER_JUMP = 5  # a corrupt counter: a WRONGSEQUENCE jump, with a correct CRC
 DATA_ID_FLIP = 0x5A
 _TEXT = object()  # marker: a string checked against the DBC, not a schema leaf
@@ -127,7 +130,8 @@ def _text(path: Path, prefix: str, key: str, raw: dict, dbc: Dbc) -> str:
             raise ConfigError(f"{path}: {prefix}message: expected one of {', '.join(names)}, "
                               f"got {value!r}")
         return str(value)
-    signals = [s.name for s in dbc.message(raw["message"]).signals if s.name not in PROTOCOL]
+    signals = [s.name for s in dbc.message(raw["message"]).signals
+               if s.name not in PROTOCOL_SIGNALS]
     if value not in signals:
         raise ConfigError(f"{path}: {prefix}signal: expected one of {', '.join(signals)}, "
                           f"got {value!r}")
@@ -135,16 +139,23 @@ def _text(path: Path, prefix: str, key: str, raw: dict, dbc: Dbc) -> str:
 
 
 # -- frame manipulations (pure) ---------------------------------------------------------------
-def copy_frame(msg: can.Message, data: bytes | None = None) -> can.Message:
-    return can.Message(arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
-                       data=bytes(msg.data) if data is None else data,
-                       dlc=msg.dlc if data is None else len(data))
+def with_data(msg: can.Message, data: bytes) -> can.Message:
+    """A copy of `msg` (ID, flags, timestamp) carrying `data`."""
+    frame = copy.copy(msg)
+    frame.data, frame.dlc = bytearray(data), len(data)
+    return frame
 
 
-def corrupt(msg: can.Message, what: str, message: Message, data_id: int,
-            bit: int = 0) -> can.Message:
+def _with_crc(data: bytearray, data_id: int) -> bytes:
+    data[0] = profile2_crc(data, data_id)
+    return bytes(data)
+
+
+def corrupt(msg: can.Message, what: str, dbc: Dbc, bit: int = 0) -> can.Message:
     """A copy of `msg` with one fault: crc (byte 0 inverted), counter (+5, CRC correct), a
     flipped payload bit (CRC left as it was), or a CRC computed with another data ID."""
+    message = dbc.db.get_message_by_frame_id(msg.arbitration_id)
+    data_id = dbc.data_id[message.name]
     data = bytearray(msg.data)
     if what == "crc":
         data[0] ^= 0xFF
@@ -152,25 +163,67 @@ def corrupt(msg: can.Message, what: str, message: Message, data_id: int,
         data[bit // 8 % len(data)] ^= 1 << (bit % 8)
     elif what == "counter":
         raw = message.decode(bytes(data), decode_choices=False, scaling=False)
-        raw["AliveCounter"] = (int(raw["AliveCounter"]) + COUNTER_JUMP) % 16
-        data = bytearray(apply_profile2_crc(message.encode(raw, scaling=False), data_id))
+        raw[COUNTER] = (int(raw[COUNTER]) + COUNTER_JUMP) % dbc.counter_modulo
+        data = bytearray(_with_crc(bytearray(message.encode(raw, scaling=False)), data_id))
     else:
-        data = bytearray(apply_profile2_crc(bytes(data), data_id ^ DATA_ID_FLIP))
-    return copy_frame(msg, bytes(data))
+        data = bytearray(_with_crc(data, data_id ^ DATA_ID_FLIP))
+    return with_data(msg, bytes(data))
 
 
-def forge(msg: can.Message, message: Message, data_id: int, signal: str, value: float,
-          advance: bool) -> can.Message:
+def forge(msg: can.Message, dbc: Dbc, signal: str, value: float, advance: bool) -> can.Message:
     """`msg` with `signal` set to `value` (physical), CRC recomputed. With `advance`, the
     counter (and Step) are those of the sender's next frame: the masquerade E2E cannot see."""
+    message = dbc.db.get_message_by_frame_id(msg.arbitration_id)
     values = message.decode(bytes(msg.data), decode_choices=False)
     values[signal] = value
     if advance:
-        values["AliveCounter"] = (int(values["AliveCounter"]) + 1) % 16
-        if "Step" in values:
-            values["Step"] = (int(values["Step"]) + 1) % 256
-    data = apply_profile2_crc(message.encode(values, strict=False), data_id)
-    return copy_frame(msg, data)
+        values[COUNTER] = (int(values[COUNTER]) + 1) % dbc.counter_modulo
+        if STEP in values:
+            values[STEP] = (int(values[STEP]) + 1) % dbc.step_modulo
+    data = bytearray(message.encode(values, strict=False))
+    return with_data(msg, _with_crc(data, dbc.data_id[message.name]))
+
+
+@dataclass(frozen=True)
+class Effect:
+    """What one step does to one frame.
+
+    `frame`: in-line, the frame as the node sees it now (None: taken away); on the bus, an
+    extra frame to send now (None: nothing). `late`: a frame due `delay_ms` later."""
+
+    frame: can.Message | None
+    count: str
+    late: can.Message | None = None
+    delay_ms: float = 0.0
+
+
+class StepActions:
+    """The per-frame actions of a plan (drop, delay, corrupt, freeze) for one side.
+
+    `on_bus`: a third node's copies (a freeze forges the sender's next frame, which front-runs
+    its counter); otherwise the receiving node's own view (the frame itself is changed)."""
+
+    def __init__(self, plan: Plan, dbc: Dbc, on_bus: bool) -> None:
+        self.dbc, self.on_bus = dbc, on_bus
+        self._rng = {s.index: random.Random(s.args.get("seed", 0)) for s in plan.steps}
+        self._frozen: dict[int, float] = {}  # step index -> the value it holds
+
+    def apply(self, step: Step, frame: can.Message) -> Effect:
+        action, args = step.action, step.args
+        if action == "drop":  # in-line only: load_plan refuses it for a bus
+            if args["share"] < 1.0 and self._rng[step.index].random() >= args["share"]:
+                return Effect(frame, "")
+            return Effect(None, "dropped")
+        if action == "delay":  # in-line the frame comes later; on a bus a late copy follows it
+            late = copy.copy(frame) if self.on_bus else frame
+            return Effect(None, "delayed", late, args["delay_ms"])
+        if action == "corrupt":
+            return Effect(corrupt(frame, args["what"], self.dbc, args["bit"]), "corrupted")
+        message = self.dbc.db.get_message_by_frame_id(frame.arbitration_id)
+        value = self._frozen.setdefault(step.index, float(message.decode(
+            bytes(frame.data), decode_choices=False)[args["signal"]]))
+        return Effect(forge(frame, self.dbc, args["signal"], value, advance=self.on_bus),
+                      "frozen")
 
 
 # -- the in-line hook a node applies to what it receives ---------------------------------------
@@ -182,14 +235,10 @@ class FaultHook:
     """
 
     def __init__(self, plan: Plan, dbc: Dbc, node: str) -> None:
-        import random
-
-        received = {m.frame_id: m for m in dbc.received_by(node)}
-        self._steps = [(s, received[dbc.message(s.args["message"]).frame_id])
-                       for s in plan.steps if dbc.message(s.args["message"]).frame_id in received]
-        self._data_id = {m.frame_id: dbc.data_id[m.name] for m in received.values()}
-        self._rng = {s.index: random.Random(s.args.get("seed", 0)) for s, _ in self._steps}
-        self._frozen: dict[int, float] = {}
+        received = {m.frame_id for m in dbc.received_by(node)}
+        self._steps = [(s, dbc.message(s.args["message"]).frame_id) for s in plan.steps
+                       if dbc.message(s.args["message"]).frame_id in received]
+        self._actions = StepActions(plan, dbc, on_bus=False)
         self._late: list[tuple[int, can.Message]] = []  # (due in whole us, frame)
         self.counts: dict[str, int] = {}
 
@@ -199,10 +248,15 @@ class FaultHook:
     def receive(self, msg: can.Message, t_s: float) -> list[can.Message]:
         out = self.due(t_s)
         frame: can.Message | None = msg
-        for step, message in self._steps:
-            if frame is None or frame.arbitration_id != message.frame_id or not step.active(t_s):
+        for step, frame_id in self._steps:
+            if frame is None or frame.arbitration_id != frame_id or not step.active(t_s):
                 continue
-            frame = self._apply(step, message, frame, t_s)
+            effect = self._actions.apply(step, frame)
+            if effect.count:
+                self.counts[effect.count] = self.counts.get(effect.count, 0) + 1
+            if effect.late is not None:
+                self._late.append((_us(t_s) + round(effect.delay_ms * 1000), effect.late))
+            frame = effect.frame
         if frame is not None:
             out.append(frame)
         return out
@@ -213,30 +267,6 @@ class FaultHook:
         ready = [m for due, m in self._late if due <= now_us]
         self._late = [(due, m) for due, m in self._late if due > now_us]
         return ready
-
-    def _apply(self, step: Step, message: Message, frame: can.Message,
-               t_s: float) -> can.Message | None:
-        action, args = step.action, step.args
-        data_id = self._data_id[frame.arbitration_id]
-        if action == "drop":
-            if args["share"] < 1.0 and self._rng[step.index].random() >= args["share"]:
-                return frame
-            self._count("dropped")
-            return None
-        if action == "delay":
-            self._late.append((_us(t_s) + round(args["delay_ms"] * 1000), frame))
-            self._count("delayed")
-            return None
-        if action == "corrupt":
-            self._count("corrupted")
-            return corrupt(frame, args["what"], message, data_id, args["bit"])
-        self._count("frozen")
-        value = self._frozen.setdefault(step.index, float(message.decode(
-            bytes(frame.data), decode_choices=False)[args["signal"]]))
-        return forge(frame, message, data_id, args["signal"], value, advance=False)
-
-    def _count(self, what: str) -> None:
-        self.counts[what] = self.counts.get(what, 0) + 1
 
 
 def _us(t_s: float) -> int:

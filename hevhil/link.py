@@ -11,10 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from hevhil.codec import Decoder, Encoder
-from hevhil.dbc import Dbc, load_dbc
-
-CONTROL_PERIOD_NS = 2_000_000
-PLANT_CONTROL_FRAMES = ("PLANT_Torques", "PLANT_Speeds")   # the order the plant sends them
+from hevhil.dbc import CONTROL_MESSAGES, Dbc, load_dbc
 
 
 class DirectLink:
@@ -31,7 +28,11 @@ class Link:
     """The DBC's frames, encoded and decoded in process on the bus's schedule."""
 
     def __init__(self, dbc: Dbc) -> None:
-        self._plant_tx = {name: Encoder(dbc, name) for name in PLANT_CONTROL_FRAMES}
+        self.period_ns = dbc.control_period_ns  # the link is called once per control step
+        plant_sends = {m.name for m in dbc.sent_by("PLANT")}
+        # in the order the plant sends them: torques, then the speeds that trigger the ECU
+        self._plant_tx = {name: Encoder(dbc, name) for name in CONTROL_MESSAGES
+                          if name in plant_sends}
         self._ecu_tx = Encoder(dbc, "ECU_Command")
         self._ecu_rx = Decoder(dbc, "ECU")
         self._plant_rx = Decoder(dbc, "PLANT")
@@ -43,18 +44,17 @@ class Link:
         return cls(load_dbc())
 
     def plant_to_ecu(self, measurements: Mapping[str, float], step: int) -> dict:
-        now_ns = step * CONTROL_PERIOD_NS
-        for name, encoder in self._plant_tx.items():
-            step_field = step % 256 if name == "PLANT_Speeds" else None
-            frame = encoder.encode(measurements, step=step_field)
+        now_ns = step * self.period_ns
+        for encoder in self._plant_tx.values():
+            frame = encoder.encode(measurements, step=step)  # the encoder wraps it
             decoded = self._ecu_rx.decode(frame, now_ns)
             if decoded is not None:
                 self._seen_by_ecu.update(decoded)
         return dict(self._seen_by_ecu)
 
     def ecu_to_plant(self, commands: Mapping[str, float], step: int) -> dict:
-        frame = self._ecu_tx.encode(commands, step=step % 256)
-        decoded = self._plant_rx.decode(frame, step * CONTROL_PERIOD_NS)
+        frame = self._ecu_tx.encode(commands, step=step)
+        decoded = self._plant_rx.decode(frame, step * self.period_ns)
         if decoded is not None:
             self._seen_by_plant.update(decoded)
         return dict(self._seen_by_plant)

@@ -1,7 +1,8 @@
 """A run's trace rebuilt from its recorded CAN frames, decoded with the DBC.
 
-Each PLANT_Speeds frame is one row of the 2 ms control grid: its Step (mod 256) is unwrapped
-into the control step k, so t = k * 2 ms from the start of the run (a log from `hevhil run`,
+Each PLANT_Speeds frame is one row of the control grid (the DBC's control period): its Step
+(modulo the DBC's Step range) is unwrapped into the control step k, so t = k * period from
+the start of the run (a log from `hevhil run`,
 a node's or a monitor's `--log` started with the run begins at step 0). The row takes
 
 - EngineSpeed, MotorSpeed, VehicleSpeed, ClutchState from that PLANT_Speeds;
@@ -11,30 +12,29 @@ a node's or a monitor's `--log` started with the run begins at step 0). The row 
   t_k, which is what `hevhil.simulate`'s trace stores beside the state it produced;
 - v_target from the scenario's drive cycle at t.
 
-Frames failing the E2E CRC or the DLC are skipped and counted. Rows missing because frames
-were lost are filled by linear interpolation (states: the previous value) so the metrics see
-the uniform grid they assume; how many were filled is reported. The case comes from
-ECU_Status.Case.
+Every frame is judged by the nodes' own frame pipeline (`codec.Decoder`: DLC, E2E CRC, range,
+value table, alive counter), on the log's timestamps; the frames it rejects are skipped and
+counted by reason. Rows missing because frames were lost are filled by linear interpolation
+(states: the previous value) so the metrics see the uniform grid they assume; how many were
+filled is reported. The case comes from ECU_Status.Case, through the DBC's Case value table.
 """
 
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import can
 import numpy as np
-from cantools.autosar import check_profile2_crc
 
-from hevhil.dbc import Dbc
-from hevhil.simulate import target_speed_kmh
+from hevhil.codec import Decoder
+from hevhil.dbc import CASE_SIGNAL, STEP, Dbc
+from hevhil.drive_cycle import DriveCycle
 from hevhil.trace import COLUMNS, COMMANDS, KMH
 
-CONTROL_DT = 0.002
-STEP_MODULO = 256
 _STATE_COLUMNS = ("clutch_state", "DriveMode")
-_CASES = {0: "I", 1: "II", 2: "III"}
+REJECTED = ("dlc", "crc", "range", "value_table", "repeated", "wrong_sequence")
 
 
 @dataclass
@@ -45,27 +45,29 @@ class LogTrace:
     case: str | None
     frames: int
     rows_filled: int
-    skipped: Counter = field(default_factory=Counter)
+    skipped: Counter[str] = field(default_factory=Counter)
 
 
 class _Rows:
     """Accumulates one row per PLANT_Speeds and the commands by the step they answer."""
 
-    def __init__(self) -> None:
+    def __init__(self, dbc: Dbc) -> None:
         self.rows: dict[int, dict[str, float]] = {}
         self.commands: dict[int, dict[str, float]] = {}
         self.torques: dict[str, float] = {}
         self.lining_temp = 0.0
         self.case: str | None = None
+        self._step_modulo = dbc.step_modulo
+        self._cases = {dbc.case_code(case): case for case in dbc.cases}
         self._k: int | None = None
         self._k_of_step: dict[int, int] = {}
 
     def speeds(self, values: dict[str, float]) -> None:
-        step = int(values["Step"])
+        step = int(values[STEP])
         if self._k is None:
-            k = step  # the log starts with the run (within its first 256 steps)
+            k = step  # the log starts with the run (within its first Step range)
         else:
-            delta = (step - self._k) % STEP_MODULO
+            delta = (step - self._k) % self._step_modulo
             if delta == 0:
                 return  # a repeated frame carries no new row
             k = self._k + delta
@@ -76,54 +78,65 @@ class _Rows:
                         for name, (signal, factor) in COLUMNS.items()}
 
     def command(self, values: dict[str, float]) -> None:
-        k = self._k_of_step.get(int(values["Step"]))
+        k = self._k_of_step.get(int(values[STEP]))
         if k is not None:
             self.commands[k] = {name: float(values[name]) for name in COMMANDS}
 
+    def case_of(self, code: float) -> str | None:
+        return self._cases.get(int(code), self.case)
 
-def decode_frames(frames: Iterable[can.Message], dbc: Dbc,
-                  skipped: Counter) -> Iterator[tuple[str, dict]]:
-    """(message name, raw-choice physical values) of each good DBC frame; the rest counted."""
-    by_id = {m.frame_id: m for m in dbc.db.messages}
+
+def decode_frames(frames: Iterable[can.Message], decoder: Decoder,
+                  names: dict[int, str]) -> Iterator[tuple[str, dict[str, float]]]:
+    """(message name, raw-choice physical values) of each frame the pipeline accepts."""
     for msg in frames:
-        known = not (msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame)
-        message = by_id.get(msg.arbitration_id) if known else None
-        if message is None:
-            skipped["not_in_dbc"] += 1
-            continue
-        data = bytes(msg.data)
-        if len(data) != message.length:
-            skipped["dlc"] += 1
-        elif not check_profile2_crc(data, dbc.data_id[message.name]):
-            skipped["crc"] += 1
-        else:
-            yield message.name, message.decode(data, decode_choices=False)
+        values = decoder.decode(msg, round(msg.timestamp * 1e9))
+        if values is not None:
+            yield names[msg.arbitration_id], values
 
 
-def trace_from_decoded(decoded: Iterable[tuple[str, dict]],
-                       drive_cycle: list[tuple[float, float]]) -> LogTrace:
-    """Trace columns on the 2 ms control grid from decoded messages in bus order."""
-    rows, count = _Rows(), 0
+def trace_from_decoded(decoded: Iterable[tuple[str, dict[str, float]]],
+                       drive_cycle: Sequence[Sequence[float]], dbc: Dbc) -> LogTrace:
+    """Trace columns on the control grid from decoded messages in bus order."""
+    rows, count = _Rows(dbc), 0
     for name, values in decoded:
         count += 1
         _dispatch(rows, name, values)
     if not rows.rows:
         return LogTrace({}, rows.case, count, 0)
-    trace, filled = _grid(rows, drive_cycle)
+    trace, filled = _grid(rows, DriveCycle(drive_cycle), dbc.control_period_ns / 1e9)
     return LogTrace(trace, rows.case, count, filled)
 
 
 def trace_from_frames(frames: Iterable[can.Message], dbc: Dbc,
-                      drive_cycle: list[tuple[float, float]]) -> LogTrace:
-    """Decode `frames` (file order) with the DBC into trace columns on the 2 ms grid."""
-    skipped: Counter = Counter()
-    result = trace_from_decoded(decode_frames(frames, dbc, skipped), drive_cycle)
-    result.skipped = skipped
-    result.frames += sum(skipped.values())
+                      drive_cycle: Sequence[Sequence[float]]) -> LogTrace:
+    """Judge and decode `frames` (file order) into trace columns on the control grid."""
+    decoder = Decoder(dbc)
+    names = {m.frame_id: m.name for m in dbc.db.messages}
+    counted = _Counting(frames)
+    result = trace_from_decoded(decode_frames(counted, decoder, names), drive_cycle, dbc)
+    result.frames = counted.count
+    result.skipped = Counter({k: v for k, v in decoder.ignored.items() if v})
+    for state in decoder.states.values():
+        for kind in REJECTED:
+            if state.counts[kind]:
+                result.skipped[kind] += state.counts[kind]
     return result
 
 
-def _dispatch(rows: _Rows, name: str, values: dict) -> None:
+class _Counting:
+    """An iterable of frames that counts what went through it."""
+
+    def __init__(self, frames: Iterable[can.Message]) -> None:
+        self._frames, self.count = frames, 0
+
+    def __iter__(self) -> Iterator[can.Message]:
+        for msg in self._frames:
+            self.count += 1
+            yield msg
+
+
+def _dispatch(rows: _Rows, name: str, values: dict[str, float]) -> None:
     if name == "PLANT_Speeds":
         rows.speeds(values)
     elif name == "PLANT_Torques":
@@ -133,15 +146,16 @@ def _dispatch(rows: _Rows, name: str, values: dict) -> None:
     elif name == "PLANT_Status":
         rows.lining_temp = float(values["LiningTemp"])
     elif name == "ECU_Status":
-        rows.case = _CASES.get(int(values["Case"]), rows.case)
+        rows.case = rows.case_of(values[CASE_SIGNAL])
 
 
-def _grid(rows: _Rows, drive_cycle: list[tuple[float, float]]) -> tuple[dict, int]:
+def _grid(rows: _Rows, cycle: DriveCycle,
+          period_s: float) -> tuple[dict[str, np.ndarray], int]:
     ks = np.array(sorted(rows.rows))
     grid = np.arange(ks[0], ks[-1] + 1)
-    t = grid * CONTROL_DT
+    t = grid * period_s
     trace: dict[str, np.ndarray] = {"t": t}
-    trace["v_target"] = np.array([target_speed_kmh(drive_cycle, x) for x in t]) * KMH
+    trace["v_target"] = cycle.speeds_kmh(t) * KMH
     zero = dict.fromkeys(COMMANDS, 0.0)
     columns = {name: [rows.rows[k][name] for k in ks] for name in COLUMNS}
     columns.update({name: [rows.commands.get(k - 1, zero)[name] for k in ks] for name in COMMANDS})

@@ -1,33 +1,34 @@
 """`hevhil monitor`: a live console of the bus, in the manner of ControlDesk and `cantools monitor`.
 
 The Notifier's listener (`hevhil.inbox.Inbox`) only queues frames with their arrival time; the
-main loop drains the queue into a `MonitorState` (cheap checks per frame, no decoding) and, at
-REDRAW_HZ, decodes the latest frame per message and redraws `render(state)`, a pure function
-of the state, so the tests render a fed state without a terminal.
+main loop drains the queue into a `MonitorState` (each frame judged by the nodes' own frame
+pipeline) and, at REDRAW_HZ, redraws `render(state)`, a pure function of the state, so the
+tests render a fed state without a terminal.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
+import logging
 import time
 from collections.abc import Callable, Iterable
 
 import can
-from cantools.database.namedsignalvalue import NamedSignalValue
 from rich.console import Console, Group
 from rich.live import Live
 from rich.table import Table
 from rich.text import Text
 
 from hevhil.bus import add_bus_arguments, open_bus
-from hevhil.dbc import load_dbc
+from hevhil.dbc import E2E_SIGNALS, load_dbc
 from hevhil.inbox import Inbox
 from hevhil.monitor_state import MessageStats, MonitorState
 from hevhil.recording import add_log_argument, check_log_path, open_log
 
 REDRAW_HZ = 15
-_PROTOCOL = {"CRC", "AliveCounter"}
+log = logging.getLogger(__name__)
+ERROR_COLUMNS = (("counter", "counter"), ("CRC", "crc"), ("range", "range"),
+                 ("timeout", "timeout"), ("DLC", "dlc"))
 
 
 def render(state: MonitorState) -> Group:
@@ -51,10 +52,10 @@ def _header(state: MonitorState) -> Text:
 
 
 def messages_table(state: MonitorState) -> Table:
-    """One row per DBC message: rate vs the DBC cycle time, staleness, E2E error counts."""
+    """One row per DBC message: rate vs the DBC cycle time, staleness, rejected frames."""
     table = Table(title="messages", title_justify="left")
     for title in ("ID", "message", "frames", "period ms", "DBC ms", "age ms", "state",
-                  "counter", "CRC", "timeout", "DLC"):
+                  *(title for title, _ in ERROR_COLUMNS)):
         table.add_column(title, justify="left" if title in ("message", "state") else "right",
                          no_wrap=True)
     table.add_column("signals", ratio=1, overflow="fold")
@@ -68,8 +69,8 @@ def messages_table(state: MonitorState) -> Table:
             "-" if period is None else f"{period:.2f}", str(stats.cycle_ms),
             "-" if age_ns is None else f"{age_ns / 1e6:.0f}",
             _state(stats, state.now_ns),
-            *(_count(errors[key]) for key in ("counter", "crc", "timeout", "dlc")),
-            _signals(stats))
+            *(_count(errors[key]) for _, key in ERROR_COLUMNS),
+            _signals(state, stats))
     return table
 
 
@@ -107,17 +108,16 @@ def _count(value: int) -> Text:
     return Text(str(value), style="bold red" if value else "dim")
 
 
-def _signals(stats: MessageStats) -> str:
-    if stats.decode_error:
-        return f"cannot decode: {stats.decode_error}"
+def _signals(state: MonitorState, stats: MessageStats) -> str:
     units = {s.name: s.unit for s in stats.message.signals}
     return ", ".join(f"{name} {_with_unit(value, units[name])}"
-                     for name, value in stats.signals.items() if name not in _PROTOCOL)
+                     for name, value in state.signals(stats.name).items()
+                     if name not in E2E_SIGNALS)
 
 
 def _with_unit(value: object, unit: str | None) -> str:
     """`800.0 rpm`; a value-table name (SLIPPING) stands alone."""
-    if isinstance(value, (NamedSignalValue, str)) or not unit:
+    if isinstance(value, str) or not unit:
         return str(value)
     return f"{value} {unit}"
 
@@ -166,8 +166,7 @@ def run_monitor(args: argparse.Namespace) -> int:
     try:
         notifier = can.Notifier(bus, listeners, timeout=0.1)
         log_note = f"; logging to {args.log}" if recorder is not None else ""
-        print(f"hevhil monitor: listening on {description}{log_note}", file=sys.stderr,
-              flush=True)
+        log.info("listening on %s%s", description, log_note)
         duration = args.duration if args.duration is not None else (1.0 if args.once else None)
         if args.once:
             follow(state, inbox, duration)
@@ -212,13 +211,3 @@ def follow(state: MonitorState, inbox: Inbox, duration_s: float | None,
         pass
     state.bus_errors = sum(inbox.errors.values())
     state.refresh(time.time_ns())
-
-
-def main(argv: list[str] | None = None) -> int:  # `python -m hevhil.monitor`
-    from hevhil.cli import main as cli_main
-
-    return cli_main(["monitor", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    sys.exit(main())

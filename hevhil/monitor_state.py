@@ -1,11 +1,10 @@
 """What `hevhil monitor` knows about the bus: per-message statistics, fed frame by frame.
 
-`MonitorState.ingest(msg)` is the hot path (up to ~1.5 kHz): it checks DLC, the E2E
-profile-2 CRC (hevhil.codec's table-driven one, bit-for-bit cantools.autosar) and the alive
-counter (`receiver.MessageState`, the same rules the nodes gate on), keeps the arrival
-times of the last second and the latest payload.
-Nothing is decoded there: `refresh(now_ns)` decodes only the latest frame of each message,
-once per redraw (10-20 Hz), and takes the time the render shows.
+`MonitorState.ingest(msg)` books each frame's arrival (the measured period and the bus load
+of the last second) and judges it through the nodes' own frame pipeline (`codec.Decoder`
+without a node: DLC, the E2E profile-2 CRC, range and value table, the alive counter and the
+receiver state the nodes gate on). `refresh(now_ns)` takes the time the render shows and
+declares timeouts; the signals shown are each message's last good values.
 
 Times are the frames' own timestamps (`msg.timestamp`, the kernel's receive time on socketcan
 and udp_multicast, wall clock), not the moment Python got round to them: a monitor busy
@@ -19,16 +18,15 @@ from collections import Counter, deque
 from dataclasses import dataclass, field
 
 import can
-from cantools.database.can import Message, Signal
+from cantools.database.can import Message
 
 from hevhil.busload import dbc_bitrate, frame_bits_worst_case
-from hevhil.codec import profile2_crc
+from hevhil.codec import Decoder
 from hevhil.dbc import Dbc
-from hevhil.errors import DbcError
+from hevhil.layout import SignalLayout
 from hevhil.receiver import MessageState
 
 WINDOW_NS = 1_000_000_000  # measured period and bus load over the last second
-COUNTER = "AliveCounter"
 
 
 def nominal_bits(dlc: int, extended: bool = False) -> int:
@@ -47,14 +45,10 @@ class MessageStats:
 
     message: Message
     cycle_ms: int
-    data_id: int
     receiver: MessageState
     frames: int = 0
-    arrivals: deque = field(default_factory=deque)
+    arrivals: deque[int] = field(default_factory=deque)
     last_ns: int | None = None
-    last_data: bytes = b""
-    signals: dict = field(default_factory=dict)
-    decode_error: str = ""
 
     @property
     def name(self) -> str:
@@ -69,7 +63,8 @@ class MessageStats:
     def errors(self) -> dict[str, int]:
         counts = self.receiver.counts
         return {"counter": counts["lost"] + counts["repeated"] + counts["wrong_sequence"],
-                "crc": counts["crc"], "timeout": counts["timeout"], "dlc": counts["dlc"]}
+                "crc": counts["crc"], "range": counts["range"] + counts["value_table"],
+                "timeout": counts["timeout"], "dlc": counts["dlc"]}
 
 
 class MonitorState:
@@ -83,48 +78,36 @@ class MonitorState:
         self.start_ns = start_ns
         self.now_ns = start_ns
         self.frames = 0
-        self.ignored: Counter = Counter()
         self.bus_errors = 0
         self.logged_to = ""
+        self.receiver = Decoder(dbc, start_ns=start_ns)
         self._load: deque[tuple[int, int, int]] = deque()  # (arrival ns, nominal, worst bits)
         self._bits = [0, 0]
-        self.messages: dict[int, MessageStats] = {}
-        for message in dbc.db.messages:
-            name = message.name
-            self.messages[message.frame_id] = MessageStats(
-                message, dbc.cycle_ms[name], dbc.data_id[name],
-                MessageState(name, dbc.cycle_ns(name), start_ns))
-        self._counter_bits = {m.frame_id: _little_endian_field(m, COUNTER)
-                              for m in dbc.db.messages}
+        self.messages: dict[int, MessageStats] = {
+            m.frame_id: MessageStats(m, dbc.cycle_ms[m.name], self.receiver.states[m.name])
+            for m in dbc.db.messages}
+
+    @property
+    def ignored(self) -> Counter[str]:
+        """Frames that are no DBC message (error, remote, extended, unknown ID), by kind."""
+        return self.receiver.ignored
 
     def ingest(self, msg: can.Message, fallback_ns: int = 0) -> None:
-        """Book one received frame (cheap: no decoding); `fallback_ns` if it has no timestamp."""
+        """Book and judge one received frame; `fallback_ns` if it has no timestamp."""
         arrival_ns = int(msg.timestamp * 1e9) if msg.timestamp else fallback_ns
         self.frames += 1
         self._book_load(arrival_ns, msg)
-        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
-            self.ignored["error_frame" if msg.is_error_frame else
-                         "remote_frame" if msg.is_remote_frame else "extended_id"] += 1
-            return
-        stats = self.messages.get(msg.arbitration_id)
-        if stats is None:
-            self.ignored["unknown_id"] += 1
-            return
-        data = bytes(msg.data)
-        stats.frames += 1
-        stats.last_ns, stats.last_data = arrival_ns, data
-        stats.arrivals.append(arrival_ns)
-        while stats.arrivals[0] < arrival_ns - WINDOW_NS:
-            stats.arrivals.popleft()
-        if len(data) != stats.message.length or msg.dlc != stats.message.length:
-            stats.receiver.on_reject("dlc", arrival_ns)
-        elif data[0] != profile2_crc(data, stats.data_id):
-            stats.receiver.on_reject("crc", arrival_ns)
-        else:
-            stats.receiver.on_frame(self._counter(msg.arbitration_id, data), arrival_ns)
+        stats = None if msg.is_extended_id else self.messages.get(msg.arbitration_id)
+        if stats is not None and not (msg.is_error_frame or msg.is_remote_frame):
+            stats.frames += 1
+            stats.last_ns = arrival_ns
+            stats.arrivals.append(arrival_ns)
+            while stats.arrivals[0] < arrival_ns - WINDOW_NS:
+                stats.arrivals.popleft()
+        self.receiver.decode(msg, arrival_ns)
 
     def refresh(self, now_ns: int) -> None:
-        """Take the time to show and decode each message's latest frame."""
+        """Take the time to show; declare the timeouts of messages that went silent."""
         self.now_ns = now_ns
         while self._load and self._load[0][0] < now_ns - WINDOW_NS:
             _, nominal, worst = self._load.popleft()
@@ -132,8 +115,6 @@ class MonitorState:
             self._bits[1] -= worst
         for stats in self.messages.values():
             stats.receiver.valid(now_ns)  # declares a timeout once the silence is long enough
-            if stats.last_data:
-                self._decode(stats)
 
     def bus_load(self) -> tuple[float, float]:
         """(measured, worst-case-stuffed) fraction of the bitrate over the last second."""
@@ -144,10 +125,16 @@ class MonitorState:
         window_s = min(WINDOW_NS, max(self.now_ns - self.start_ns, 1)) / 1e9
         return len(self._load) / window_s
 
+    def signals(self, message: str) -> dict[str, object]:
+        """The last good values of `message` as shown: value-table labels, DBC resolution."""
+        values = self.receiver.last.get(message, {})
+        layout = self.dbc.layout(message)
+        return {name: shown(value, layout.signal(name), self.dbc)
+                for name, value in values.items()}
+
     def latest(self, message: str, signal: str) -> object | None:
-        """The decoded value of `signal` in the latest `message` frame, or None."""
-        stats = self.messages.get(self.dbc.message(message).frame_id)
-        return None if stats is None else stats.signals.get(signal)
+        """The shown value of `signal` in the last good `message` frame, or None."""
+        return self.signals(message).get(signal)
 
     def _book_load(self, arrival_ns: int, msg: can.Message) -> None:
         nominal = nominal_bits(msg.dlc, msg.is_extended_id)
@@ -156,34 +143,14 @@ class MonitorState:
         self._bits[0] += nominal
         self._bits[1] += worst
 
-    def _counter(self, frame_id: int, data: bytes) -> int:
-        start, length = self._counter_bits[frame_id]
-        return (int.from_bytes(data, "little") >> start) & ((1 << length) - 1)
 
-    @staticmethod
-    def _decode(stats: MessageStats) -> None:
-        try:
-            decoded = stats.message.decode(stats.last_data, decode_choices=True)
-            stats.signals = {name: to_resolution(value, stats.message.get_signal_by_name(name))
-                             for name, value in decoded.items()}
-            stats.decode_error = ""
-        except Exception as exc:  # noqa: BLE001 - bus input is shown as an error, never fatal
-            stats.decode_error = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-
-
-def to_resolution(value: object, signal: Signal) -> object:
-    """A scaled float rounded to the digits its DBC scale has (9.200000000000001 -> 9.2)."""
+def shown(value: float, signal: SignalLayout, dbc: Dbc) -> object:
+    """A value as the console shows it: its value-table label, or rounded to the digits its
+    DBC scale has (9.200000000000001 -> 9.2)."""
+    if signal.choices is not None and signal.name in dbc.enums:
+        return dbc.enum(signal.name)(int(value)).name
     if not isinstance(value, float):
         return value
-    scale = str(signal.conversion.scale).rstrip("0")
+    scale = repr(signal.scale).rstrip("0")
     digits = len(scale.split(".")[1]) if "." in scale else 0
     return round(value, min(digits, 9))
-
-
-def _little_endian_field(message: Message, name: str) -> tuple[int, int]:
-    """(start bit, length) of a little-endian signal; the DBC check guarantees the counter."""
-    signal: Signal = message.get_signal_by_name(name)
-    if signal.byte_order != "little_endian":
-        raise DbcError(f'message "{message.name}": expected a little-endian {name}, '
-                       f"got {signal.byte_order}")
-    return signal.start, signal.length

@@ -4,10 +4,11 @@ One `MessageState` per received message keeps the last good time (integer ns, pa
 tests are deterministic), the last alive counter, a good-frame streak and counters by kind.
 `valid(now_ns)` is the one flag that gates the consumer:
 
-- counter check (4-bit, modulo 16): delta 1 is OK; 2..max_delta is LOST (frames missing, data
-  still used); 0 is REPEATED (not used, and it does not refresh the timeout, so a stuck counter
-  ends in a timeout); a larger jump, or a step backwards, is WRONGSEQUENCE (not used; the
-  counter is re-synchronised to it and the message must recover).
+- counter check (modulo the DBC's counter range, 16 for its 4-bit AliveCounter): delta 1 is
+  OK; 2..max_delta is LOST (frames missing, data still used); 0 is REPEATED (not used, and it
+  does not refresh the timeout, so a stuck counter ends in a timeout); a larger jump, or a
+  step backwards, is WRONGSEQUENCE (not used; the counter is re-synchronised to it and the
+  message must recover).
 - timeout: no used frame for `timeout_cycles` cycle times. Before the first frame the node
   allows `startup_cycles` cycle times (peers start at different moments) before calling it a
   timeout; it is not valid meanwhile either.
@@ -23,7 +24,7 @@ import enum
 from collections import Counter
 from dataclasses import dataclass, field
 
-COUNTER_MODULO = 16
+TIMEOUT_CYCLES = 3  # no used frame for this many cycle times: a timeout (and the plant's hold)
 
 
 class CounterCheck(enum.Enum):
@@ -47,13 +48,14 @@ class MessageState:
 
     name: str
     cycle_ns: int
+    counter_modulo: int
     start_ns: int = 0
-    timeout_cycles: int = 3
+    timeout_cycles: int = TIMEOUT_CYCLES
     startup_cycles: int = 10
     recovery_frames: int = 3
     # Up to timeout_cycles - 1 missing frames keep the gap shorter than the timeout: still usable.
     max_delta: int = 3
-    counts: Counter = field(default_factory=Counter)
+    counts: Counter[str] = field(default_factory=Counter)
     last_counter: int | None = None
     last_good_ns: int | None = None
     max_gap_ns: int = 0
@@ -71,7 +73,7 @@ class MessageState:
         outcome = self._compare(counter)
         self.counts[outcome.value] += 1
         if outcome is CounterCheck.LOST:
-            self.counts["frames_lost"] += (counter - self.last_counter) % COUNTER_MODULO - 1
+            self.counts["frames_lost"] += (counter - self.last_counter) % self.counter_modulo - 1
         if outcome is not CounterCheck.REPEATED:
             self.last_counter = counter
         if outcome is CounterCheck.WRONG_SEQUENCE:
@@ -103,7 +105,7 @@ class MessageState:
     def _compare(self, counter: int) -> CounterCheck:
         if self.last_counter is None:
             return CounterCheck.INITIAL
-        delta = (counter - self.last_counter) % COUNTER_MODULO
+        delta = (counter - self.last_counter) % self.counter_modulo
         if delta == 0:
             return CounterCheck.REPEATED
         if delta == 1:

@@ -16,6 +16,7 @@ import numpy as np
 
 from hevhil import metrics
 from hevhil.config import Config
+from hevhil.drive_cycle import target_speed_kmh
 from hevhil.link import DirectLink, Link
 from hevhil.trace import Trace
 
@@ -33,12 +34,6 @@ class SimResult:
 
     def summary(self) -> dict:
         return {"case": self.case, **self.metrics}
-
-
-def target_speed_kmh(drive_cycle: list[tuple[float, float]], t: float) -> float:
-    """Drive-cycle target speed at time t (linear between points, held after)."""
-    times, speeds = zip(*drive_cycle, strict=True)
-    return float(np.interp(t, times, speeds))
 
 
 def simulate(config: Config, case: str, *, quantise: bool = True, link: Link | None = None,

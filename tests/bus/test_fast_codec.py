@@ -4,27 +4,21 @@
   payloads of every message's length and for every data ID 0..255;
 - frames encoded with strict=False (after our own range/finiteness checks) equal cantools'
   strict encode byte for byte, for random values, the range edges and .5 rounding cases;
-- the one-pass decode check returns what the per-signal `_raw_problem` / `_physical` return,
-  for random raw payloads (in and out of range, off the value tables).
+- the decoder accepts exactly the frames whose every signal cantools decodes inside the DBC
+  range (to half a raw step) and on its value table, and returns cantools' values, for random
+  payloads (in and out of range, off the value tables).
 """
 
 from __future__ import annotations
 
 import random
 
+import can
 import pytest
 from cantools.autosar import compute_profile2_crc
 
-from hevhil.codec import (
-    _PROTOCOL_SIGNALS,
-    Encoder,
-    _checked_physical,
-    _physical,
-    _raw_problem,
-    _signal_checks,
-    profile2_crc,
-)
-from hevhil.dbc import load_dbc
+from hevhil.codec import Decoder, Encoder, profile2_crc
+from hevhil.dbc import COUNTER, PROTOCOL_SIGNALS, STEP, load_dbc
 
 DBC = load_dbc()
 MESSAGES = [m.name for m in DBC.db.messages]
@@ -55,36 +49,50 @@ def _edge_values(signal) -> list[float]:
 def test_encode_equals_cantools_strict_encode(name: str) -> None:
     message = DBC.message(name)
     rng = random.Random(f"enc-{name}")
-    app = [s for s in message.signals if s.name not in _PROTOCOL_SIGNALS]
+    app = [s for s in message.signals if s.name not in PROTOCOL_SIGNALS]
     cases = [{s.name: rng.uniform(float(s.minimum), float(s.maximum)) for s in app}
              for _ in range(400)]
     for signal in app:
         for value in _edge_values(signal):
             if float(signal.minimum) <= value <= float(signal.maximum):
                 cases.append({**cases[0], signal.name: value})
-    has_step = any(s.name == "Step" for s in message.signals)
+    has_step = DBC.has_step(name)
     encoder = Encoder(DBC, name)
     for k, values in enumerate(cases):
         counter = encoder.counter
         frame = encoder.encode(values, step=k if has_step else None)
-        full = {**values, "AliveCounter": counter, "CRC": 0,
-                **({"Step": k % 256} if has_step else {})}
+        full = {**values, COUNTER: counter, "CRC": 0,
+                **({STEP: k % DBC.step_modulo} if has_step else {})}
         expected = bytearray(message.encode(full, strict=True))
         expected[0] = compute_profile2_crc(bytes(expected), DBC.data_id[name])
         assert bytes(frame.data) == bytes(expected), values
 
 
+def _expected(message, data: bytes) -> dict | None:
+    """What cantools says of a payload, checked against the DBC's promise signal by signal."""
+    values = message.decode(data, decode_choices=False)
+    for signal in message.signals:
+        value, half = values[signal.name], abs(float(signal.scale)) / 2
+        if signal.choices and signal.name not in PROTOCOL_SIGNALS and value not in signal.choices:
+            return None
+        if not float(signal.minimum) - half <= value <= float(signal.maximum) + half:
+            return None
+    return values
+
+
 @pytest.mark.parametrize("name", MESSAGES)
-def test_one_pass_decode_check_equals_the_per_signal_check(name: str) -> None:
+def test_decoder_accepts_what_cantools_decodes_in_range(name: str) -> None:
     message = DBC.message(name)
-    checks = _signal_checks(message)
     rng = random.Random(f"dec-{name}")
+    accepted = 0
     for _ in range(2000):
-        data = bytes(rng.randrange(256) for _ in range(message.length))
-        raw = message.decode(data, decode_choices=False, scaling=False)
-        values, problem = _checked_physical(checks, raw)
-        assert problem == _raw_problem(message, raw)
-        if problem is None:
-            expected = {s.name: _physical(s, raw[s.name]) for s in message.signals}
-            assert values == expected
-            assert all(type(values[k]) is type(expected[k]) for k in expected)
+        data = bytearray(rng.randrange(256) for _ in range(message.length))
+        data[0] = profile2_crc(data, DBC.data_id[name])
+        frame = can.Message(arbitration_id=message.frame_id, data=data, is_extended_id=False)
+        ours = Decoder(DBC).decode(frame, 0)  # a fresh receiver: its first frame, always new
+        theirs = _expected(message, bytes(data))
+        assert ours == theirs
+        if ours is not None:
+            accepted += 1
+            assert all(type(ours[k]) is type(theirs[k]) for k in theirs)
+    assert accepted > 0  # random payloads do land inside the ranges now and then

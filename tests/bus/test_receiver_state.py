@@ -1,4 +1,4 @@
-"""Receiver state per message, driven by injected time (issue 6, items 1, 3, 4, 9)."""
+"""Receiver state per message, driven by injected time."""
 
 from __future__ import annotations
 
@@ -7,11 +7,12 @@ import pytest
 from hevhil.receiver import CounterCheck, MessageState
 
 T = 2_000_000  # ns: a 2 ms cyclic message
+MODULO = 16  # a 4-bit alive counter, as the DBC's
 
 
 def streaming(frames: int, start_counter: int = 0) -> MessageState:
     """A state that has seen `frames` in-sequence frames at t = 0, T, 2T, ..."""
-    state = MessageState("M", T)
+    state = MessageState("M", T, MODULO)
     for k in range(frames):
         state.on_frame((start_counter + k) % 16, k * T)
     return state
@@ -96,7 +97,7 @@ def test_a_rejected_frame_alone_keeps_fresh_data_valid() -> None:
 
 
 def test_start_up_allows_a_longer_first_timeout() -> None:
-    state = MessageState("M", T, start_ns=0)
+    state = MessageState("M", T, MODULO, start_ns=0)
     assert not state.valid(5 * T)  # no data yet: never valid
     assert state.counts["timeout"] == 0  # ... but not a timeout within the start-up allowance
     assert not state.valid(11 * T) and state.counts["timeout"] == 1
@@ -107,7 +108,7 @@ def test_start_up_allows_a_longer_first_timeout() -> None:
 
 
 def test_first_frame_in_time_is_valid_at_once() -> None:
-    state = MessageState("M", T, start_ns=0)
+    state = MessageState("M", T, MODULO, start_ns=0)
     assert state.on_frame(9, 3 * T) is CounterCheck.INITIAL
     assert state.valid(3 * T)
 

@@ -73,10 +73,9 @@ def stream(dbc, n: int):
 @pytest.mark.parametrize(("what", "kind"), [("crc", "crc"), ("bit", "crc"), ("data_id", "crc")])
 def test_corrupted_copies_are_rejected_and_counted(dbc, what: str, kind: str) -> None:
     frames, rx = stream(dbc, 4), Decoder(dbc, "PLANT")
-    message = dbc.message("ECU_Command")
     for k, frame in enumerate(frames):
         assert rx.decode(frame, k * T) is not None
-        bad = corrupt(frame, what, message, dbc.data_id["ECU_Command"], bit=40)
+        bad = corrupt(frame, what, dbc, bit=40)
         assert rx.decode(bad, k * T + 1) is None
     assert rx.states["ECU_Command"].counts[kind] == 4 and rx.valid("ECU_Command", 4 * T)
 
@@ -84,7 +83,7 @@ def test_corrupted_copies_are_rejected_and_counted(dbc, what: str, kind: str) ->
 def test_a_counter_jump_passes_the_crc_and_is_a_wrong_sequence(dbc) -> None:
     frames, rx = stream(dbc, 3), Decoder(dbc, "PLANT")
     rx.decode(frames[0], 0)
-    jumped = corrupt(frames[1], "counter", dbc.message("ECU_Command"), dbc.data_id["ECU_Command"])
+    jumped = corrupt(frames[1], "counter", dbc)
     assert rx.decode(jumped, T) is None
     state = rx.states["ECU_Command"]
     assert state.counts["wrong_sequence"] == 1 and state.counts["crc"] == 0
@@ -95,9 +94,8 @@ def test_a_forger_who_front_runs_the_counter_is_accepted(dbc) -> None:
     """E2E finds corruption, not malice: a forged next frame with a correct CRC is used and the
     real one is then REPEATED. This is why the README's threat model says so."""
     frames, rx = stream(dbc, 3), Decoder(dbc, "PLANT")
-    message, data_id = dbc.message("ECU_Command"), dbc.data_id["ECU_Command"]
     rx.decode(frames[0], 0)
-    forged = forge(frames[0], message, data_id, "MotorTorqueReq", 800.0, advance=True)
+    forged = forge(frames[0], dbc, "MotorTorqueReq", 800.0, advance=True)
     assert rx.decode(forged, 1)["MotorTorqueReq"] == 800.0
     assert rx.decode(frames[1], T) is None
     assert rx.states["ECU_Command"].counts["repeated"] == 1

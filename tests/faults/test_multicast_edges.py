@@ -4,6 +4,7 @@ datagrams on a real bus (test 10). Each test on a port of its own."""
 from __future__ import annotations
 
 import argparse
+import os
 import socket
 
 import can
@@ -33,8 +34,9 @@ def test_default_multicast_socket_has_ttl_1_and_stays_on_the_link(monkeypatch) -
     monkeypatch.delenv("CAN_CHANNEL", raising=False)
     bus, description = hbus.open_bus(udp_args(hbus.free_udp_port()))
     try:
-        sock = bus._multicast._socket  # noqa: SLF001 - the option is only on the socket
-        assert sock.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL) == 1
+        # a second handle on the bus's own socket, as hevhil.multicast_scope takes one
+        with socket.socket(fileno=os.dup(bus.fileno())) as sock:
+            assert sock.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL) == 1
         assert "hop_limit=1" in description and hbus.MULTICAST_GROUP in description
     finally:
         bus.shutdown()
@@ -58,15 +60,14 @@ def pair():
 
 def test_junk_and_forged_datagrams_are_rejected_and_reception_goes_on(pair) -> None:
     dbc, port, sender, inbox, rx = pair
-    message, data_id = dbc.message("ECU_Command"), dbc.data_id["ECU_Command"]
     encoder = Encoder(dbc, "ECU_Command")
     good = [encoder.encode(COMMAND, step=k) for k in range(3)]
     with multicast_scope.sender(multicast_scope.LOOPBACK) as raw:
         for junk in (b"\xc1garbage", msgpack.packb({"no": "frame"}), b""):
             raw.sendto(junk, (hbus.MULTICAST_GROUP, port))
     sender.send(good[0])
-    sender.send(corrupt(good[1], "crc", message, data_id))
-    sender.send(corrupt(good[1], "data_id", message, data_id))
+    sender.send(corrupt(good[1], "crc", dbc))
+    sender.send(corrupt(good[1], "data_id", dbc))
     sender.send(good[1])
     sender.send(good[2])
     used = []

@@ -46,7 +46,7 @@ def reference(dbc) -> tuple[list[dict], list[dict]]:
 @pytest.mark.parametrize(("ms", "steps"), [(0, 0), (0.9, 0), (1, 1), (2, 1), (3, 2), (5, 3),
                                            (20, 10)])
 def test_delay_rounds_to_whole_control_steps(ms: float, steps: int) -> None:
-    assert delay_steps(ms) == steps
+    assert delay_steps(ms, 2_000_000) == steps  # with 2 ms control steps
 
 
 def test_no_faults_is_exactly_the_plain_link(dbc, reference) -> None:
@@ -55,7 +55,7 @@ def test_no_faults_is_exactly_the_plain_link(dbc, reference) -> None:
 
 @pytest.mark.parametrize("delay_ms", [2, 10, 20])
 def test_delay_shows_the_value_sent_whole_steps_earlier(dbc, reference, delay_ms) -> None:
-    d = delay_steps(delay_ms)
+    d = delay_steps(delay_ms, dbc.control_period_ns)
     to_ecu, to_plant = run(FaultLink(dbc, delay_ms=delay_ms))
     assert to_ecu[:d] == [{}] * d and to_plant[:d] == [{}] * d   # nothing has arrived yet
     ref_ecu, ref_plant = reference

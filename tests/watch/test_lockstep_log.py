@@ -71,9 +71,9 @@ def cantools_decoded(log: Path) -> Iterator[tuple[str, dict]]:
 def test_log_read_by_python_can_and_by_cantools_decode_gives_the_live_metrics(
         recorded: tuple[dict, Path]) -> None:
     live, log = recorded
-    cycle = load_config().scenario["drive_cycle"]
-    by_python_can = trace_from_frames(read_log(log), load_dbc(), cycle)
-    by_cantools = trace_from_decoded(cantools_decoded(log), cycle)
+    cycle, dbc = load_config().scenario.drive_cycle, load_dbc()
+    by_python_can = trace_from_frames(read_log(log), dbc, cycle)
+    by_cantools = trace_from_decoded(cantools_decoded(log), cycle, dbc)
     assert by_python_can.case == by_cantools.case == CASE
     assert by_python_can.rows_filled == by_cantools.rows_filled == 0  # the plant's log is whole
     assert not by_python_can.skipped
@@ -83,7 +83,7 @@ def test_log_read_by_python_can_and_by_cantools_decode_gives_the_live_metrics(
     # against the live run: the log holds DBC-quantised values every 2 ms, the plant's trace
     # exact ones every 1 ms. Slip instants agree to one control step; the velocity error to the
     # VehicleSpeed resolution (0.05 km/h) relative to the target speed there (~20 km/h).
-    speed_lsb_kmh = load_dbc().message("PLANT_Speeds").get_signal_by_name("VehicleSpeed").scale
+    speed_lsb_kmh = dbc.layout("PLANT_Speeds").signal("VehicleSpeed").scale
     assert ours["slip_start_s"] == pytest.approx(live["slip_start_s"], abs=0.002)
     assert ours["slip_end_s"] == pytest.approx(live["slip_end_s"], abs=0.002)
     assert ours["friction_loss_kj"] == pytest.approx(live["friction_loss_kj"], rel=0.01)

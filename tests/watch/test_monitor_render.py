@@ -45,11 +45,11 @@ def test_rates_match_the_dbc_cycle_times_and_signals_are_decoded() -> None:
     out = text(state)
     speeds = row(out, "PLANT_Speeds")
     assert speeds[:6] == ["0x0B1", "PLANT_Speeds", "1000", "2.00", "2", "2"]
-    assert speeds[6] == "ok" and speeds[7:11] == ["0", "0", "0", "0"]
-    assert "EngineSpeed 800.0 rpm" in speeds[11] and "ClutchState SLIPPING" in speeds[11]
+    assert speeds[6] == "ok" and speeds[7:12] == ["0", "0", "0", "0", "0"]
+    assert "EngineSpeed 800.0 rpm" in speeds[12] and "ClutchState SLIPPING" in speeds[12]
     status = row(out, "PLANT_Status")
     assert status[2:5] == ["20", "100.00", "100"]
-    assert "LiningTemp 80.0 degC" in status[11]
+    assert "LiningTemp 80.0 degC" in status[12]
     # nodes: the value-table names, loop health and the DBC hash check
     plant, ecu = row(out, "PLANT"), row(out, "ECU")
     assert plant[1:4] == ["clutch SLIPPING", "2", "0.4 ms"]
@@ -73,7 +73,7 @@ def test_staleness_and_timeout_after_the_sender_stops() -> None:
     state = fed(1.0)
     state.refresh(T0 + 1_000_000_000 + 50_000_000)  # 50 ms after the last tick of the second
     speeds = row(text(state), "PLANT_Speeds")
-    assert speeds[5] == "52" and speeds[6] == "STALE" and speeds[9] == "1"
+    assert speeds[5] == "52" and speeds[6] == "STALE" and speeds[10] == "1"
 
 
 def test_counter_crc_and_dlc_errors_are_counted_per_message() -> None:
@@ -95,7 +95,7 @@ def test_counter_crc_and_dlc_errors_are_counted_per_message() -> None:
     out = text(state)
     assert row(out, "PLANT_Speeds")[7] == "2"            # two counter jumps (lost frames)
     torques = row(out, "PLANT_Torques")
-    assert torques[7:11] == ["0", "1", "0", "1"]          # counter, CRC, timeout, DLC
+    assert torques[7:12] == ["0", "1", "0", "0", "1"]     # counter, CRC, range, timeout, DLC
     assert re.search(r"ignored unknown_id 1", out)
 
 
@@ -103,7 +103,7 @@ def test_never_seen_message_times_out_after_its_start_up_allowance() -> None:
     state = fed(1.0, skip=lambda k, msg: msg.arbitration_id == 0x301)
     state.refresh(T0 + 10**9 + 100_000_000)  # > 10 cycles of 100 ms without ECU_Status
     status = row(text(state), "ECU_Status")
-    assert status[2] == "0" and status[6] == "none" and status[9] == "1"
+    assert status[2] == "0" and status[6] == "none" and status[10] == "1"
 
 
 def test_values_show_the_digits_of_their_dbc_resolution() -> None:
@@ -117,5 +117,5 @@ def test_values_show_the_digits_of_their_dbc_resolution() -> None:
     frame.timestamp = T0 / 1e9
     state.ingest(frame)
     state.refresh(T0 + 10**6)
-    out = row(text(state), "PLANT_Speeds")[11]
+    out = row(text(state), "PLANT_Speeds")[12]
     assert "VehicleSpeed 9.2 km/h" in out and "EngineSpeed 1262.25 rpm" in out
