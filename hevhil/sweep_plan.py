@@ -22,7 +22,6 @@ Every check raises ConfigError naming the plan file and the key, before anything
 
 from __future__ import annotations
 
-import copy
 import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -31,19 +30,13 @@ from typing import Any
 
 import numpy as np
 
-from hevhil.config import (
-    Choice,
-    Config,
-    Integer,
-    Number,
-    check_across_files,
-    load_config,
-    read_yaml,
-    validate,
-)
+from hevhil.config import Config, check_across_files, load_config, read_yaml
+from hevhil.dbc import load_dbc
 from hevhil.errors import ConfigError
+from hevhil.schema import Choice, Integer, Number, checked, validate
+from hevhil.schemas.scenario import ScenarioConfig
+from hevhil.schemas.vehicle import VehicleConfig
 
-CASES = ("I", "II", "III")
 FACTOR = Number("x nominal", 0.1, 10.0)
 
 
@@ -80,8 +73,8 @@ class Task:
     index: int                 # point number (the same for every case)
     case: str
     values: dict[str, float]   # axis -> value
-    plant_vehicle: dict        # vehicle.yaml with the factors applied
-    scenario: dict             # scenario.yaml with the plan's overrides and the slope
+    plant_vehicle: VehicleConfig  # vehicle.yaml with the factors applied
+    scenario: ScenarioConfig   # scenario.yaml with the plan's overrides and the slope
     seed: int
 
 
@@ -100,20 +93,23 @@ class Plan:
         tasks = []
         for index, point in enumerate(self.points):
             vehicle = plant_vehicle(self.config.vehicle, point)
-            scenario = dict(self.config.scenario)
+            scenario = self.config.scenario
             if "slope_percent" in point:
-                scenario["slope_percent"] = point["slope_percent"]
+                scenario = scenario.model_copy(update={"slope_percent": point["slope_percent"]})
             tasks += [Task(index, case, point, vehicle, scenario, self.seed)
                       for case in self.cases]
         return tasks
 
 
-def plant_vehicle(nominal: Mapping[str, Any], point: Mapping[str, float]) -> dict:
-    """vehicle.yaml for the plant at one point: every factor axis applied to its keys."""
-    vehicle = copy.deepcopy(dict(nominal))
+def plant_vehicle(nominal: VehicleConfig, point: Mapping[str, float]) -> VehicleConfig:
+    """vehicle.yaml for the plant at one point: every factor axis applied to its keys
+    (unchecked here: `load_plan` checks every point's vehicle before anything runs)."""
+    vehicle = nominal
     for name, value in point.items():
         for section, key in AXES[name].scales:
-            vehicle[section][key] *= value
+            part = getattr(vehicle, section)
+            scaled = part.model_copy(update={key: getattr(part, key) * value})
+            vehicle = vehicle.model_copy(update={section: scaled})
     return vehicle
 
 
@@ -154,10 +150,11 @@ def _list(value: Any, where: str, key: str, min_len: int = 1) -> list:
 
 
 def _cases(value: Any, where: str) -> tuple[str, ...]:
+    known = load_dbc().cases  # the in-process runs encode with the shipped DBC
     if value is None:
-        raise ConfigError(f"{where}: cases: missing value (a list of I, II, III)")
+        raise ConfigError(f"{where}: cases: missing value (a list of {', '.join(known)})")
     items = _list(value, where, "cases")
-    cases = tuple(_leaf(v, Choice(*CASES), where, f"cases[{i}]") for i, v in enumerate(items))
+    cases = tuple(_leaf(v, Choice(*known), where, f"cases[{i}]") for i, v in enumerate(items))
     if len(set(cases)) != len(cases):
         raise ConfigError(f"{where}: cases: each case at most once, got {items!r}")
     return cases
@@ -226,9 +223,7 @@ def _main_axes(data: Mapping, axes: tuple[str, ...], where: str) -> tuple[str, .
     return tuple(chosen)
 
 
-def _config(data: Mapping, source: Path, where: str) -> Config:
-    from hevhil.schemas.scenario import SCHEMA
-
+def _config(data: Mapping[str, Any], source: Path, where: str) -> Config:
     folder = data.get("config")
     if folder is not None and not isinstance(folder, str):
         raise ConfigError(f"{where}: config: expected a folder name, got {folder!r}")
@@ -237,13 +232,12 @@ def _config(data: Mapping, source: Path, where: str) -> Config:
     if not isinstance(overrides, Mapping):
         raise ConfigError(f"{where}: scenario: expected a mapping of scenario.yaml keys, "
                           f"got {overrides!r}")
-    _no_unknown(overrides, SCHEMA, where, "scenario.")
-    # each replaced value is checked by the scenario's own schema leaf
-    scenario = {**base.scenario, **{key: _leaf(value, SCHEMA[key], where, f"scenario.{key}")
-                                    for key, value in overrides.items()}}
+    # each replaced value is checked by the scenario's own schema
+    scenario = checked(ScenarioConfig, {**base.scenario.model_dump(), **overrides}, where,
+                       "scenario.")
     if "duration_s" in data:
-        scenario["duration_s"] = _leaf(data["duration_s"], SCHEMA["duration_s"], where,
-                                       "duration_s")
+        scenario = checked(ScenarioConfig, {**scenario.model_dump(),
+                                            "duration_s": data["duration_s"]}, where)
     check_across_files(base.vehicle, scenario, f"{where}: scenario")
     return Config(vehicle=base.vehicle, scenario=scenario, controllers=base.controllers,
                   folder=base.folder)
@@ -251,9 +245,7 @@ def _config(data: Mapping, source: Path, where: str) -> Config:
 
 def _check_points(plan: Plan, where: str) -> None:
     """Every point's plant must still be a valid vehicle.yaml (e.g. mass in range)."""
-    from hevhil.schemas.vehicle import SCHEMA
-
     for i, point in enumerate(plan.points):
         shown = ", ".join(f"{k}={v:g}" for k, v in point.items())
-        validate(plant_vehicle(plan.config.vehicle, point), SCHEMA,
-                 f"{where}: point {i} ({shown})")
+        checked(VehicleConfig, plant_vehicle(plan.config.vehicle, point).model_dump(),
+                f"{where}: point {i} ({shown})")

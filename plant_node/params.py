@@ -1,16 +1,15 @@
 """Flat, derived plant parameters in SI units, built once from the validated vehicle.yaml.
 
-The hot loop reads attributes of one flat object; nested dict lookups and unit
-conversions happen here, never per step.
+The hot loop reads attributes of one flat object; the typed configuration's sections and
+the unit conversions are read here, never per step.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
+from hevhil.schemas.vehicle import VehicleConfig
 from plant_node.units import rpm_to_rad_s
 
 
@@ -78,38 +77,36 @@ def effective_radius(outer: float, inner: float) -> float:
     return 2.0 / 3.0 * (outer**3 - inner**3) / (outer**2 - inner**2)
 
 
-def params_from_config(cfg: Mapping[str, Any]) -> Params:
-    veh, road, eng, st = cfg["vehicle"], cfg["road"], cfg["engine"], cfg["starter"]
-    mot, cl, th, rip = cfg["motor"], cfg["clutch"], cfg["thermal"], cfg["ripple"]
-    gb, sh = cfg["gearbox"], cfg["shaft"]
-    if not cl["inner_radius"] < cl["outer_radius"]:
+def params_from_config(cfg: VehicleConfig) -> Params:
+    veh, road, eng, st = cfg.vehicle, cfg.road, cfg.engine, cfg.starter
+    mot, cl, th, rip = cfg.motor, cfg.clutch, cfg.thermal, cfg.ripple
+    gb, sh = cfg.gearbox, cfg.shaft
+    if not cl.inner_radius < cl.outer_radius:
         raise ValueError("clutch.inner_radius must be below clutch.outer_radius")
-    r_w = veh["wheel_radius"]
+    r_w = veh.wheel_radius
     return Params(
-        mass=veh["mass"], r_w=r_w, j_w=veh["wheel_inertia"],
-        j_v=veh["wheel_inertia"] + veh["rotating_mass_factor"] * veh["mass"] * r_w**2,
-        g=veh["gravity"], f_r=road["rolling_coefficient"], drag_area=road["drag_area"],
-        v_roll=road["rolling_smoothing_speed"],
-        j_e=eng["inertia"], te_max=eng["max_torque"], pe_max=eng["max_power"],
-        tau_e=eng["time_constant"], w_fire=rpm_to_rad_s(eng["firing_speed_rpm"]),
-        w_gov=rpm_to_rad_s(eng["governor_speed_rpm"]),
-        w_droop=rpm_to_rad_s(eng["governor_droop_rpm"]),
-        fric_c0=eng["friction_c0"], fric_c1=eng["friction_c1"],
-        w_fric=eng["friction_smoothing_speed"],
-        st_torque=st["stall_torque"], w_st_knee=rpm_to_rad_s(st["knee_speed_rpm"]),
-        w_st_off=rpm_to_rad_s(st["cutoff_speed_rpm"]),
-        j_m=mot["inertia"], tm_max=mot["max_torque"], pm_max=mot["max_power"],
-        tau_m=mot["time_constant"],
-        cap_per_mu_force=effective_radius(cl["outer_radius"], cl["inner_radius"])
-        * cl["friction_surfaces"],
-        mu0=cl["mu0"], static_ratio=cl["static_ratio"], f_max=cl["max_force"],
-        tau_f=cl["force_time_constant"], f_open=cl["open_force"], lock_tol=cl["lock_slip_tol"],
-        thermal_on=th["enabled"], c_th=th["heat_capacity"], h_th=th["cooling"],
-        t_amb=th["ambient_degc"], t_ref=th["reference_degc"], k_mu=th["mu_temp_coeff"],
-        mu_min=th["mu_min"], mu_max=th["mu_max"],
-        ripple_on=rip["enabled"], ripple_amp=rip["amplitude"], pulses=rip["pulses_per_rev"],
-        gear=gb["gear"], i_g=gb["ratio"], i_0=gb["final_drive"],
-        i_tot=gb["ratio"] * gb["final_drive"], k_s=sh["stiffness"], b_s=sh["damping"],
+        mass=veh.mass, r_w=r_w, j_w=veh.wheel_inertia,
+        j_v=veh.wheel_inertia + veh.rotating_mass_factor * veh.mass * r_w**2,
+        g=veh.gravity, f_r=road.rolling_coefficient, drag_area=road.drag_area,
+        v_roll=road.rolling_smoothing_speed,
+        j_e=eng.inertia, te_max=eng.max_torque, pe_max=eng.max_power,
+        tau_e=eng.time_constant, w_fire=rpm_to_rad_s(eng.firing_speed_rpm),
+        w_gov=rpm_to_rad_s(eng.governor_speed_rpm),
+        w_droop=rpm_to_rad_s(eng.governor_droop_rpm),
+        fric_c0=eng.friction_c0, fric_c1=eng.friction_c1, w_fric=eng.friction_smoothing_speed,
+        st_torque=st.stall_torque, w_st_knee=rpm_to_rad_s(st.knee_speed_rpm),
+        w_st_off=rpm_to_rad_s(st.cutoff_speed_rpm),
+        j_m=mot.inertia, tm_max=mot.max_torque, pm_max=mot.max_power, tau_m=mot.time_constant,
+        cap_per_mu_force=effective_radius(cl.outer_radius, cl.inner_radius)
+        * cl.friction_surfaces,
+        mu0=cl.mu0, static_ratio=cl.static_ratio, f_max=cl.max_force,
+        tau_f=cl.force_time_constant, f_open=cl.open_force, lock_tol=cl.lock_slip_tol,
+        thermal_on=th.enabled, c_th=th.heat_capacity, h_th=th.cooling,
+        t_amb=th.ambient_degc, t_ref=th.reference_degc, k_mu=th.mu_temp_coeff,
+        mu_min=th.mu_min, mu_max=th.mu_max,
+        ripple_on=rip.enabled, ripple_amp=rip.amplitude, pulses=rip.pulses_per_rev,
+        gear=gb.gear, i_g=gb.ratio, i_0=gb.final_drive,
+        i_tot=gb.ratio * gb.final_drive, k_s=sh.stiffness, b_s=sh.damping,
     )
 
 

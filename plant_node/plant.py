@@ -18,8 +18,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
 
+from hevhil.schemas.vehicle import VehicleConfig
 from plant_node.clutch import ClutchState, merge_speeds
 from plant_node.driveline import (
     AUX_NAMES,
@@ -60,7 +60,7 @@ class PlantState:
 class Plant:
     """Engine - dry clutch - motor - AMT - final drive - compliant shaft - wheels - road."""
 
-    def __init__(self, vehicle: Mapping[str, Any], initial_speed_kmh: float = 0.0) -> None:
+    def __init__(self, vehicle: VehicleConfig, initial_speed_kmh: float = 0.0) -> None:
         p = self.p = params_from_config(vehicle)
         self._rates = make_rates(p)
         v0 = kmh_to_m_s(initial_speed_kmh)

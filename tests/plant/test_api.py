@@ -6,20 +6,22 @@ from pathlib import Path
 
 import cantools
 import pytest
-from conftest import VEHICLE_YAML, command
+from driving import command
 
-from hevhil.config import load_yaml
+from hevhil.config import load_model
+from hevhil.dbc import PROTOCOL_SIGNALS, load_dbc
 from hevhil.errors import ConfigError
-from hevhil.schemas.vehicle import SCHEMA
+from hevhil.schemas.vehicle import VehicleConfig
 from plant_node.clutch import ClutchState
 from plant_node.plant import Plant
 
-DBC = Path(__file__).resolve().parents[2] / "dbc" / "hev_powertrain.dbc"
-LOOP_SIGNALS = {"CRC", "AliveCounter", "Step", "CommandTimeout", "DbcMismatch", "Overruns",
-                "LatenessMax"}  # filled by the node loop, not by the physics
+ROOT = Path(__file__).resolve().parents[2]
+DBC, VEHICLE_YAML = ROOT / "dbc" / "hev_powertrain.dbc", ROOT / "config" / "vehicle.yaml"
+# filled in by the node loop or the codec, not by the physics
+LOOP_SIGNALS = PROTOCOL_SIGNALS | {"CommandTimeout", "DbcMismatch", "Overruns", "LatenessMax"}
 
 
-def test_measurements_are_the_dbc_plant_signals(vehicle: dict) -> None:
+def test_measurements_are_the_dbc_plant_signals(vehicle: VehicleConfig) -> None:
     db = cantools.database.load_file(str(DBC))
     physics = {s.name for m in db.messages if m.senders == ["PLANT"] for s in m.signals
                if s.name not in LOOP_SIGNALS | {"DbcHash", "ProtocolVersion"}}
@@ -28,21 +30,21 @@ def test_measurements_are_the_dbc_plant_signals(vehicle: dict) -> None:
     assert set(plant.measurements()) == physics
 
 
-def test_commands_use_the_dbc_command_signals(vehicle: dict) -> None:
-    db = cantools.database.load_file(str(DBC))
-    names = {s.name for s in db.get_message_by_name("ECU_Command").signals} - LOOP_SIGNALS
-    assert names == set(command())
-    Plant(vehicle).step(command(), 0.001)  # every command signal accepted
+def test_a_command_of_every_dbc_signal_drives_the_plant(vehicle: VehicleConfig) -> None:
+    plant = Plant(vehicle)
+    for _ in range(100):
+        plant.step(command(MotorTorqueReq=200.0), 0.001)  # every ECU_Command signal given
+    assert plant.measurements()["VehicleSpeed"] > 0.0
 
 
-def test_time_counts_steps(vehicle: dict) -> None:
+def test_time_counts_steps(vehicle: VehicleConfig) -> None:
     plant = Plant(vehicle)
     for k in range(1, 1001):
         plant.step(command(), 0.001)
         assert plant.t == k * 0.001
 
 
-def test_starts_in_ev_at_the_drive_cycle_speed(vehicle: dict) -> None:
+def test_starts_in_ev_at_the_drive_cycle_speed(vehicle: VehicleConfig) -> None:
     plant = Plant(vehicle, initial_speed_kmh=20.0)
     m = plant.measurements()
     assert m["VehicleSpeed"] == pytest.approx(20.0)
@@ -59,20 +61,28 @@ def test_bad_vehicle_value_names_file_and_key(tmp_path: Path) -> None:
     bad = tmp_path / "vehicle.yaml"
     bad.write_text(text)
     with pytest.raises(ConfigError, match=r"vehicle\.yaml: clutch\.mu0: expected a number"):
-        load_yaml(bad, SCHEMA)
+        load_model(bad, VehicleConfig)
 
 
-def test_rejects_non_positive_step(vehicle: dict) -> None:
+def test_rejects_non_positive_step(vehicle: VehicleConfig) -> None:
     with pytest.raises(ValueError, match="dt must be positive"):
         Plant(vehicle).step(command(), 0.0)
 
 
-def test_measurements_are_worked_out_once_per_step_and_follow_each_step(vehicle: dict) -> None:
-    plant = Plant(vehicle)
-    plant.step(command(MotorTorqueReq=200.0), 0.001)
+def test_measurements_are_worked_out_once_per_step_and_follow_each_step(
+        vehicle: VehicleConfig) -> None:
+    plant, twin = Plant(vehicle), Plant(vehicle)
+    for each in (plant, twin):
+        each.step(command(MotorTorqueReq=200.0), 0.001)
     first = plant.measurements()
     first["MotorSpeed"] = -1.0  # a caller's copy: changing it changes nothing in the plant
     again = plant.measurements()
-    assert again == plant._measure() and again["MotorSpeed"] != -1.0
+    assert again == twin.measurements() and again["MotorSpeed"] != -1.0  # as if asked first
     plant.step(command(MotorTorqueReq=200.0), 0.001)
     assert plant.measurements()["MotorSpeed"] > again["MotorSpeed"]  # the next state's
+
+
+def test_the_plant_clutch_states_are_the_dbc_value_table() -> None:
+    """The plant writes ClutchState as its own enum's number: the DBC's table gives them."""
+    table = load_dbc(DBC).enum("ClutchState")
+    assert {s.name: s.value for s in ClutchState} == {s.name: s.value for s in table}

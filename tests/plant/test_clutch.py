@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import command, run, transition
+from driving import changed, command, run, transition
 
+from hevhil.schemas.vehicle import VehicleConfig
 from plant_node.driveline import friction_coefficient
 from plant_node.params import params_from_config
 from plant_node.plant import Plant
@@ -21,7 +22,7 @@ def changes(states: list[int]) -> list[tuple[int, int]]:
     return [(a, b) for a, b in zip(states, states[1:], strict=False) if a != b]
 
 
-def test_locks_once_where_the_slip_crosses_zero_within_capacity(vehicle: dict) -> None:
+def test_locks_once_where_the_slip_crosses_zero_within_capacity(vehicle: VehicleConfig) -> None:
     plant = Plant(vehicle, initial_speed_kmh=20.0)
     rows = run(plant, transition, 8.0, record)
     states = [r[0] for r in rows]
@@ -33,7 +34,7 @@ def test_locks_once_where_the_slip_crosses_zero_within_capacity(vehicle: dict) -
         assert slip == 0.0 and abs(torque) <= cap
 
 
-def test_no_lock_when_speeds_meet_but_torque_exceeds_capacity(vehicle: dict) -> None:
+def test_no_lock_when_speeds_meet_but_torque_exceeds_capacity(vehicle: VehicleConfig) -> None:
     """Engine at high torque through a weak clamp: it overtakes the motor and keeps slipping."""
     plant = Plant(vehicle, initial_speed_kmh=20.0)
 
@@ -54,7 +55,7 @@ def test_no_lock_when_speeds_meet_but_torque_exceeds_capacity(vehicle: dict) -> 
     assert np.all(torques[slipping & (slips < 0)] == -1)
 
 
-def test_breaks_away_once_when_clamp_drops_under_torque(vehicle: dict) -> None:
+def test_breaks_away_once_when_clamp_drops_under_torque(vehicle: VehicleConfig) -> None:
     plant = Plant(vehicle, initial_speed_kmh=20.0)
 
     def schedule(t: float) -> dict[str, float]:
@@ -73,19 +74,18 @@ def test_breaks_away_once_when_clamp_drops_under_torque(vehicle: dict) -> None:
     assert all(r[1] > 0 for r in rows[k + 1:])             # engine runs away, no relock
 
 
-def test_mu_falls_with_lining_temperature(vehicle: dict) -> None:
+def test_mu_falls_with_lining_temperature(vehicle: VehicleConfig) -> None:
     p = params_from_config(vehicle)
     temps = np.linspace(20.0, 300.0, 15)
     mus = np.array([friction_coefficient(p, t) for t in temps])
     assert np.all(np.diff(mus) <= 0) and mus[0] > mus[-1]
-    assert mus.min() >= vehicle["thermal"]["mu_min"] and mus.max() <= vehicle["thermal"]["mu_max"]
-    assert friction_coefficient(p, vehicle["thermal"]["reference_degc"]) == pytest.approx(0.3)
-    vehicle["thermal"]["enabled"] = False
-    constant = params_from_config(vehicle)
-    assert {friction_coefficient(constant, t) for t in temps} == {vehicle["clutch"]["mu0"]}
+    assert mus.min() >= vehicle.thermal.mu_min and mus.max() <= vehicle.thermal.mu_max
+    assert friction_coefficient(p, vehicle.thermal.reference_degc) == pytest.approx(0.3)
+    constant = params_from_config(changed(vehicle, "thermal", enabled=False))
+    assert {friction_coefficient(constant, t) for t in temps} == {vehicle.clutch.mu0}
 
 
-def test_long_slip_heats_the_lining_and_lowers_capacity(vehicle: dict) -> None:
+def test_long_slip_heats_the_lining_and_lowers_capacity(vehicle: VehicleConfig) -> None:
     """Engine held slower than the motor under a firm clamp: capacity per newton drops."""
     plant = Plant(vehicle, initial_speed_kmh=40.0)
     schedule = lambda t: command(MotorTorqueReq=400.0, ClutchForceReq=3000.0)  # noqa: E731
@@ -95,7 +95,7 @@ def test_long_slip_heats_the_lining_and_lowers_capacity(vehicle: dict) -> None:
                                                 p.measurements()["ClutchState"]))
     first, last = rows[100], rows[-1]
     assert last[0] > first[0] + 5.0                      # degC
-    k_mu, t_ref = vehicle["thermal"]["mu_temp_coeff"], vehicle["thermal"]["reference_degc"]
+    k_mu, t_ref = vehicle.thermal.mu_temp_coeff, vehicle.thermal.reference_degc
     expected = (1 - k_mu * (last[0] - t_ref)) / (1 - k_mu * (first[0] - t_ref))
     assert last[1] / first[1] == pytest.approx(expected, rel=1e-6) and expected < 0.995
     assert all(r[2] == 1 for r in rows[100:])

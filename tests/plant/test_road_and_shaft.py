@@ -6,8 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import DT, command, run
+from driving import DT, command, run
 
+from hevhil.schemas.vehicle import VehicleConfig
 from plant_node.plant import Plant
 
 MOTOR_TORQUE = 80.0  # Nm
@@ -16,19 +17,19 @@ MOTOR_TORQUE = 80.0  # Nm
 def road_force(cfg: dict, v: float) -> float:
     """Eq. 2 on a flat road at cruising speed (rolling fully developed) [N]."""
     veh, road = cfg["vehicle"], cfg["road"]
-    return (veh["mass"] * veh["gravity"] * road["rolling_coefficient"]
+    return (veh.mass * veh.gravity * road["rolling_coefficient"]
             + road["drag_area"] * (3.6 * v) ** 2 / 21.15)
 
 
 def steady_speed(cfg: dict, t_motor: float) -> float:
     """Speed [m/s] where the motor's wheel force equals the road load (quadratic in v)."""
     veh, road, gb = cfg["vehicle"], cfg["road"], cfg["gearbox"]
-    f_drive = t_motor * gb["ratio"] * gb["final_drive"] / veh["wheel_radius"]
-    f_roll = veh["mass"] * veh["gravity"] * road["rolling_coefficient"]
+    f_drive = t_motor * gb.ratio * gb.final_drive / veh.wheel_radius
+    f_roll = veh.mass * veh.gravity * road["rolling_coefficient"]
     return math.sqrt((f_drive - f_roll) * 21.15 / road["drag_area"]) / 3.6
 
 
-def test_steady_speed_is_the_road_load_balance(vehicle: dict) -> None:
+def test_steady_speed_is_the_road_load_balance(vehicle: VehicleConfig) -> None:
     v_ss = steady_speed(vehicle, MOTOR_TORQUE)
     plant = Plant(vehicle, initial_speed_kmh=3.6 * v_ss)
     speeds = run(plant, lambda t: command(MotorTorqueReq=MOTOR_TORQUE), 10.0,
@@ -37,17 +38,17 @@ def test_steady_speed_is_the_road_load_balance(vehicle: dict) -> None:
 
 
 @pytest.mark.parametrize("share", [0.9, 1.1])
-def test_acceleration_off_balance_matches_eq2(vehicle: dict, share: float) -> None:
+def test_acceleration_off_balance_matches_eq2(vehicle: VehicleConfig, share: float) -> None:
     """Below / above the balance speed the bus speeds up / slows down at Eq. 2's rate."""
-    veh, gb = vehicle["vehicle"], vehicle["gearbox"]
-    i, r_w = gb["ratio"] * gb["final_drive"], veh["wheel_radius"]
+    veh, gb = vehicle.vehicle, vehicle.gearbox
+    i, r_w = gb.ratio * gb.final_drive, veh.wheel_radius
     v0 = share * steady_speed(vehicle, MOTOR_TORQUE)
     plant = Plant(vehicle, initial_speed_kmh=3.6 * v0)
     v = np.array(run(plant, lambda t: command(MotorTorqueReq=MOTOR_TORQUE), 6.0,
                      lambda p: p.measurements()["VehicleSpeed"] / 3.6))
     window = v[2000:]  # after the shaft's start transient has decayed
     measured = (window[-1] - window[0]) / ((len(window) - 1) * DT)
-    j_total = veh["wheel_inertia"] + veh["mass"] * r_w**2 + vehicle["motor"]["inertia"] * i**2
+    j_total = veh.wheel_inertia + veh.mass * r_w**2 + vehicle.motor.inertia * i**2
     expected = r_w * (MOTOR_TORQUE * i - r_w * road_force(vehicle, window.mean())) / j_total
     assert math.copysign(1.0, measured) == math.copysign(1.0, 1.0 - share)
     assert measured == pytest.approx(expected, rel=0.03)
@@ -59,14 +60,14 @@ def crossing_times(signal: np.ndarray) -> np.ndarray:
     return (k + signal[k] / (signal[k] - signal[k + 1])) * DT
 
 
-def test_free_torsional_frequency_matches_analytic(vehicle: dict) -> None:
-    veh, gb, sh = vehicle["vehicle"], vehicle["gearbox"], vehicle["shaft"]
-    i = gb["ratio"] * gb["final_drive"]
-    j1 = vehicle["motor"]["inertia"] * i**2          # motor reflected to the wheel side
-    j2 = veh["wheel_inertia"] + veh["mass"] * veh["wheel_radius"] ** 2
-    w_n = math.sqrt(sh["stiffness"] * (1 / j1 + 1 / j2))
+def test_free_torsional_frequency_matches_analytic(vehicle: VehicleConfig) -> None:
+    veh, gb, sh = vehicle.vehicle, vehicle.gearbox, vehicle.shaft
+    i = gb.ratio * gb.final_drive
+    j1 = vehicle.motor.inertia * i**2          # motor reflected to the wheel side
+    j2 = veh.wheel_inertia + veh.mass * veh.wheel_radius ** 2
+    w_n = math.sqrt(sh.stiffness * (1 / j1 + 1 / j2))
     j_eq = j1 * j2 / (j1 + j2)
-    w_d = math.sqrt(w_n**2 - (sh["damping"] / (2 * j_eq)) ** 2)
+    w_d = math.sqrt(w_n**2 - (sh.damping / (2 * j_eq)) ** 2)
     plant = Plant(vehicle, initial_speed_kmh=20.0)   # clutch open, EV
     twist_rate = run(plant, lambda t: command(MotorTorqueReq=160.0), 1.5,   # torque step
                      lambda p: (p.measurements()["MotorSpeed"] / i

@@ -69,7 +69,7 @@ def test_local_cluster_of_two_workers_matches_serial(plan: Plan, serial: list[di
     assert run.failed == 1
     *rows, failed = run.rows
     assert same(results(rows), results(serial))
-    assert failed["point"] == broken.index and failed["error"] == "KeyError: 'vehicle'"
+    assert failed["point"] == broken.index and failed["error"].startswith("AttributeError:")
     assert math.isnan(failed["max_jerk"]) and failed["comfort_germany"] is False
     rate = run.throughput()
     assert rate["runs"] == 9 and rate["scenario_s_per_wall_s"] > 0
