@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,11 +26,13 @@ from benchmarks import (
     speed,
     sweep_bench,
 )
+from hevhil import console
 from hevhil.config import load_config
 from hevhil.dbc import load_dbc
 from hevhil.nodes import jsonable
 from hevhil.paths import default_config_dir
 
+log = logging.getLogger(__name__)
 FULL = {"loop_s": 30.0, "realtime_s": 30.0, "scenario_s": None, "lockstep_s": None,
         "codec_frames": 2000, "sweep": True}
 QUICK = {"loop_s": 0.4, "realtime_s": 0.6, "scenario_s": 0.2, "lockstep_s": 0.4,
@@ -43,19 +45,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quick", action="store_true", help="CI smoke size (figures mean nothing)")
     parser.add_argument("--out", type=Path, default=Path("bench-results"), metavar="DIR",
                         help="where bench.json, bench.md and the logs go (default: %(default)s)")
-    parser.add_argument("--cases", default="I,II,III", help="in-process cases (default: all)")
+    parser.add_argument("--cases", help="in-process cases, comma-separated (default: all)")
+    console.add_verbosity_arguments(parser)
     return parser
 
 
 def _step(name: str, fn, *args):
-    print(f"bench: {name} ...", file=sys.stderr, flush=True)
+    log.info("%s ...", name)
     started = time.perf_counter()
     try:
         result = fn(*args)
-    except Exception as exc:  # one broken section must not lose the others' figures
+    except Exception as exc:  # noqa: BLE001 - one broken section must not lose the others'
         result = {"error": f"{type(exc).__name__}: {exc}"}
-    print(f"bench: {name} done in {time.perf_counter() - started:.1f} s", file=sys.stderr,
-          flush=True)
+    log.info("%s done in %.1f s", name, time.perf_counter() - started)
     return result
 
 
@@ -63,7 +65,7 @@ def run(quick: bool, out: Path, cases: tuple[str, ...]) -> dict:
     size = QUICK if quick else FULL
     out.mkdir(parents=True, exist_ok=True)
     config, dbc = load_config(default_config_dir()), load_dbc()
-    scenario_s = size["scenario_s"] or float(config.scenario["duration_s"])
+    scenario_s = size["scenario_s"] or float(config.scenario.duration_s)
     info = machine.describe()
     result: dict = {"machine": {**info, "load_start": info.pop("loadavg_1_5_15"),
                                 "mode": "quick (smoke only)" if quick else "full"}}
@@ -102,13 +104,16 @@ def _memory(result: dict) -> dict[str, float]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    cases = tuple(c.strip() for c in args.cases.split(",") if c.strip())
+    console.setup("bench", console.verbosity(args))
+    known = load_dbc().cases
+    cases = known if args.cases is None else tuple(c.strip() for c in args.cases.split(",")
+                                                   if c.strip())
     result = run(args.quick, args.out, cases)
     (args.out / "bench.json").write_text(json.dumps(jsonable(result), indent=2) + "\n",
                                          encoding="utf-8")
     text = report.render(result)
     (args.out / "bench.md").write_text(text + "\n", encoding="utf-8")
     print(text)
-    print(f"bench: wrote {args.out / 'bench.json'} and {args.out / 'bench.md'}", file=sys.stderr)
+    log.info("wrote %s and %s", args.out / "bench.json", args.out / "bench.md")
     failed = [k for k, v in result.items() if isinstance(v, dict) and "error" in v]
     return 1 if failed or math.isnan(result["bus_load"]["measured"].get("load_pct", 0.0)) else 0

@@ -5,7 +5,7 @@
   lateness over a real bus, the frames and exact bits that crossed, each node's peak RSS;
 - lockstep: `python -m ecu_node` and `python -m plant_node` as shipped: simulated seconds
   per wall second of the plant's loop (start-up excluded, and separately included), RSS.
-Each pair gets a port of its own (Linux delivers multicast by port, see ENVIRONMENT.md).
+Each pair gets a port of its own (Linux delivers multicast by port, not by group).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from benchmarks.procs import Child, finish_all, module_argv
+from benchmarks.procs import Children
 from hevhil.bus import MULTICAST_GROUP, free_udp_port
 
 
@@ -26,16 +26,13 @@ def _pair(plant_module: str, clock: str, seconds: float, workdir: Path,
     flags = [*bus_flags(free_udp_port()), "--clock", clock, "--case", "III",
              "--duration", str(seconds)]
     summaries = {n: workdir / f"{clock}-{n}.json" for n in ("ecu", "plant")}
-    ecu = Child(module_argv("ecu_node", *flags, "--summary", str(summaries["ecu"])),
-                workdir / f"{clock}-ecu.log")
-    plant = Child(module_argv(plant_module, *flags, "--summary", str(summaries["plant"]),
-                              *extra_plant), workdir / f"{clock}-plant.log")
-    timeout = 120 + 20 * seconds
-    try:
-        done_plant, done_ecu = finish_all([plant, ecu], timeout)
-    finally:
-        plant.kill()
-        ecu.kill()
+    children = Children()
+    children.start("ecu", "ecu_node", [*flags, "--summary", str(summaries["ecu"])],
+                   workdir / f"{clock}-ecu.log")
+    children.start("plant", plant_module, [*flags, "--summary", str(summaries["plant"]),
+                                           *extra_plant], workdir / f"{clock}-plant.log")
+    done = children.finish(120 + 20 * seconds)
+    done_plant, done_ecu = done["plant"], done["ecu"]
     out: dict = {"clock": clock, "plant_exit": done_plant.returncode,
                  "ecu_exit": done_ecu.returncode, "wall_with_startup_s": done_plant.wall_s,
                  "peak_rss_mib": {"plant": done_plant.peak_rss_mib, "ecu": done_ecu.peak_rss_mib}}

@@ -1,19 +1,19 @@
-"""One node's work in a paced 1 ms loop, for the lateness benchmark (run as its own process).
+"""One node's real loop paced at 1 ms, for the lateness benchmark (run as its own process).
 
     python -m benchmarks.loops --node plant|ecu --seconds S --policies fifo,other \
         --recording REC.json --out OUT.json
 
-The work per tick is the node's own, fed by the in-process run's recording instead of a bus
-(so only the node and the clock are measured, and the inputs are the real scenario's):
-- plant: decode the ECU_Command due this control step, `Plant.step` at 1 ms, measurements,
-  trace row, and every second tick the PLANT_Torques + PLANT_Speeds frames encoded;
-- ecu: every tick (1 ms, twice the DBC rate, to match cyclictest's interval) decode the two
-  PLANT frames, `Ecu.step`, encode ECU_Command.
-Frames are encoded before the loop starts. At the end of the recording the loop goes on with
-a fresh model built beforehand. The Pacer is the nodes' own (`hevhil.clock`); `fifo` asks for
-SCHED_FIFO at the nodes' priority and 1 ns timer slack as the nodes do, `other` is normal
-scheduling (and the same timer slack). The policies run one after another in this process,
-each on fresh models (one process start instead of two).
+The loop is the node's own (`PlantNode.run_realtime`, `EcuNode.run`), on a `ReplayBus` instead
+of a network, so only the node and the clock are measured and the inputs are the real
+scenario's (the in-process run's recording, encoded before the loop starts):
+- plant: its own 1 ms Pacer (`TimedPacer`, which also times each tick's work); each
+  PLANT_Speeds it sends is answered at once by the recorded ECU_Command of that step;
+- ecu: the bus hands it the recorded PLANT_Torques + PLANT_Speeds of the next step every 1 ms
+  (twice the DBC rate, to match cyclictest's interval), and times its work from that frame
+  to its next read.
+`fifo` asks for SCHED_FIFO at the nodes' priority and 1 ns timer slack as the nodes do,
+`other` is normal scheduling (and the same timer slack). The policies run one after another
+in this process, each on fresh nodes.
 """
 
 from __future__ import annotations
@@ -22,21 +22,24 @@ import argparse
 import ctypes
 import ctypes.util
 import json
-import math
 import os
 import time
+from array import array
+from collections import deque
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
+
+import can
 
 from benchmarks.procs import peak_rss_mib
 from benchmarks.stats import summarise_ns
 from hevhil.clock import FIFO_PRIORITY, PR_SET_TIMERSLACK, Pacer
-from hevhil.codec import Decoder, Encoder
+from hevhil.codec import Encoder
 from hevhil.config import load_config
-from hevhil.dbc import load_dbc
-from hevhil.paths import default_config_dir
-from hevhil.simulate import PLANT_DT, STEPS_PER_CONTROL, target_speed_kmh
-from hevhil.trace import Trace
+from hevhil.dbc import Dbc, load_dbc
+from hevhil.inbox import BusReader
+from hevhil.nodes import LoopTiming, Started
 
 PERIOD_NS = 1_000_000
 
@@ -56,85 +59,113 @@ def set_policy(policy: str) -> str:
     return granted
 
 
-def plant_tick(recording: dict) -> Callable[[int], None]:
-    """The plant node's work for tick i (closed over fresh models, built up front)."""
-    from plant_node.plant import Plant
+class TimedPacer(Pacer):
+    """The nodes' Pacer, also timing the work between one deadline and the next wait."""
 
-    config, dbc = load_config(default_config_dir()), load_dbc()
-    scenario = config.scenario
-    slope = math.atan(scenario["slope_percent"] / 100.0)
-    commands = recording["seen_by_plant"]
-    enc = Encoder(dbc, "ECU_Command")
-    frames = [enc.encode(c, step=k % 256) for k, c in enumerate(commands)]
-    tx = [Encoder(dbc, n) for n in ("PLANT_Torques", "PLANT_Speeds")]
-    state: dict = {}
+    def __init__(self, period_ns: int) -> None:
+        super().__init__(period_ns)
+        self.work = array("q")
+        self._woke: int | None = None
 
-    def fresh() -> None:
-        state["plant"] = Plant(config.vehicle, initial_speed_kmh=scenario["drive_cycle"][0][1])
-        state["rx"], state["trace"], state["command"] = Decoder(dbc, "PLANT"), Trace(), {}
-
-    fresh()
-
-    def tick(i: int) -> None:
-        j, sub = divmod(i, STEPS_PER_CONTROL)
-        k = j % len(frames)
-        if sub == 0:
-            if k == 0 and j:
-                fresh()
-            plant = state["plant"]
-            m = plant.measurements()
-            tx[0].encode(m)
-            tx[1].encode(m, step=k % 256)
-            state["command"] = state["rx"].decode(frames[k], k * 2_000_000) or state["command"]
-        plant = state["plant"]
-        plant.step(state["command"], PLANT_DT, slope=slope)
-        state["trace"].record(plant.t, target_speed_kmh(scenario["drive_cycle"], plant.t),
-                              plant.measurements(), state["command"])
-
-    return tick
+    def wait(self) -> int:
+        if self._woke is not None:
+            self.work.append(time.monotonic_ns() - self._woke)
+        k = super().wait()
+        self._woke = time.monotonic_ns()
+        return k
 
 
-def ecu_tick(recording: dict) -> Callable[[int], None]:
-    """The ECU node's work for tick i: one control step per tick."""
-    from ecu_node.ecu import Ecu
+class ReplayBus(can.BusABC):
+    """A bus that answers from a recording instead of a network.
 
-    config, dbc = load_config(default_config_dir()), load_dbc()
-    seen = recording["seen_by_ecu"]
-    tx = [Encoder(dbc, n) for n in ("PLANT_Torques", "PLANT_Speeds")]
-    frames = [(tx[0].encode(s), tx[1].encode(s, step=k % 256)) for k, s in enumerate(seen)]
-    enc = Encoder(dbc, "ECU_Command")
-    spare = [Ecu(config.vehicle, config.scenario, config.controllers, "III") for _ in range(2)]
-    state: dict = {"ecu": spare.pop(), "rx": Decoder(dbc, "ECU"), "seen": {}}
+    `answer(frame)` gives the frames a sent frame brings back (queued for reading); with a
+    `pacer`, a read that finds nothing queued waits for its next deadline and takes
+    `batch(k)`, and the time from that batch's last frame to the next read is booked as the
+    reader's work."""
 
-    def tick(i: int) -> None:
-        k = i % len(frames)
-        if k == 0 and i:
-            state["ecu"] = spare.pop() if spare else Ecu(config.vehicle, config.scenario,
-                                                         config.controllers, "III")
-            state["rx"] = Decoder(dbc, "ECU")
-        now = k * 2_000_000
-        for frame in frames[k]:
-            state["seen"].update(state["rx"].decode(frame, now) or {})
-        command = state["ecu"].step(state["seen"], k * STEPS_PER_CONTROL * PLANT_DT)
-        enc.encode(command, step=k % 256)
+    def __init__(self, answer: Callable[[can.Message], list[can.Message]] = lambda m: [],
+                 pacer: Pacer | None = None,
+                 batch: Callable[[int], list[can.Message]] | None = None) -> None:
+        super().__init__(channel="replay")
+        self._answer, self._pacer, self._batch = answer, pacer, batch
+        self._queue: deque[can.Message] = deque()
+        self.work = array("q")
+        self._handed_ns: int | None = None
 
-    return tick
+    def queue(self, frames: Sequence[can.Message]) -> None:
+        self._queue.extend(frames)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self._queue.extend(self._answer(msg))
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if not self._queue and self._pacer is not None and self._batch is not None:
+            if self._handed_ns is not None:
+                self.work.append(time.monotonic_ns() - self._handed_ns)
+            self._queue.extend(self._batch(self._pacer.wait()))
+            self._handed_ns = None
+        msg = self._queue.popleft() if self._queue else None
+        if msg is not None and not self._queue:
+            self._handed_ns = time.monotonic_ns()
+        return msg, False
 
 
-def run_loop(tick: Callable[[int], None], seconds: float) -> dict:
-    """Pace `tick` at 1 ms for `seconds`: lateness of each start, and each tick's work time."""
-    n = max(1, round(seconds * 1e9 / PERIOD_NS))
-    pacer = Pacer(PERIOD_NS)
-    work = []
-    clock = time.monotonic_ns
-    pacer.start(clock() + PERIOD_NS)
-    for _ in range(n):
-        i = pacer.wait()
-        began = clock()
-        tick(i)
-        work.append(clock() - began)
+def _started(dbc: Dbc, bus: can.BusABC) -> Started:
+    return Started(dbc, load_config(), bus, "replay", BusReader(bus))
+
+
+def _replayed(recording: list[dict[str, float]], n: int) -> list[dict[str, float]]:
+    """`n` steps of values from the recording, from the start again where it ends (the frames
+    are encoded in step order, so Step and counter run on as on a bus)."""
+    return [recording[k % len(recording)] for k in range(n)]
+
+
+def plant_loop(recording: dict[str, Any], seconds: float) -> dict[str, Any]:
+    """The plant node's realtime loop for `seconds`, each PLANT_Speeds answered at once."""
+    from plant_node.node import PlantNode
+
+    dbc = load_dbc()
+    n_control = LoopTiming.from_dbc(dbc).control_steps(seconds)
+    encoder = Encoder(dbc, "ECU_Command")
+    commands = [encoder.encode(c, step=k)
+                for k, c in enumerate(_replayed(recording["seen_by_plant"], n_control))]
+    speeds_id, answered = dbc.message("PLANT_Speeds").frame_id, iter(commands)
+
+    def answer(frame: can.Message) -> list[can.Message]:
+        return [next(answered)] if frame.arbitration_id == speeds_id else []
+
+    bus = ReplayBus(answer)
+    bus.queue([Encoder(dbc, "ECU_Heartbeat").encode({"DbcHash": dbc.hash32,
+                                                     "ProtocolVersion": 1})])
+    node = PlantNode(_started(dbc, bus), peer_timeout_s=1.0)  # it waits for that heartbeat
+    pacer = TimedPacer(PERIOD_NS)
+    try:
+        node.run_realtime(n_control, pacer)
+    finally:
+        node.io.close()
     return {"lateness": summarise_ns(pacer.stats.samples, PERIOD_NS),
-            "work": summarise_ns(work), "seconds": n * PERIOD_NS / 1e9}
+            "work": summarise_ns(pacer.work), "seconds": seconds}
+
+
+def ecu_loop(recording: dict[str, Any], seconds: float) -> dict[str, Any]:
+    """The ECU node's loop for `seconds`, a recorded control step's frames every 1 ms."""
+    from ecu_node.node import EcuNode
+
+    dbc = load_dbc()
+    n_control = round(seconds * 1e9 / PERIOD_NS)  # one control step per 1 ms tick
+    torques, speeds = Encoder(dbc, "PLANT_Torques"), Encoder(dbc, "PLANT_Speeds")
+    steps = [[torques.encode(s), speeds.encode(s, step=k)]
+             for k, s in enumerate(_replayed(recording["seen_by_ecu"], n_control))]
+    pacer = Pacer(PERIOD_NS)
+    bus = ReplayBus(pacer=pacer, batch=lambda k: steps[min(k, n_control - 1)])
+    node = EcuNode(_started(dbc, bus), "III", realtime=True, peer_timeout_s=1.0)
+    pacer.start()
+    try:
+        node.run(n_control)
+    finally:
+        node.io.close()
+    return {"lateness": summarise_ns(pacer.stats.samples, PERIOD_NS),
+            "work": summarise_ns(bus.work), "seconds": seconds}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -146,11 +177,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
     recording = json.loads(args.recording.read_text(encoding="utf-8"))
+    loop = plant_loop if args.node == "plant" else ecu_loop
     results = {}
     for policy in args.policies.split(","):
-        tick = (plant_tick if args.node == "plant" else ecu_tick)(recording)
         granted = set_policy(policy)
-        results[policy] = {**run_loop(tick, args.seconds), "node": args.node, "policy": granted}
+        results[policy] = {**loop(recording, args.seconds), "node": args.node,
+                           "policy": granted}
     for result in results.values():
         result["peak_rss_mib"] = peak_rss_mib()
     args.out.write_text(json.dumps(results), encoding="utf-8")

@@ -26,22 +26,25 @@ import can
 from benchmarks.busload_bench import frame_bits
 from benchmarks.procs import peak_rss_mib
 from benchmarks.stats import summarise_ns
-from hevhil.nodes import duration_s, main_guard, node_parser, start, write_summary
-from hevhil.simulate import STEPS_PER_CONTROL
+from hevhil.dbc import STEP
+from hevhil.layout import MessageLayout
+from hevhil.node_cli import main_guard, node_parser
+from hevhil.nodes import duration_s, start, write_summary
 from plant_node.node import NODE, PlantNode
 
 
 class CountingBus:
     """The node's bus, counting each frame sent and its bits, and stamping PLANT_Speeds."""
 
-    def __init__(self, bus: can.BusABC, speeds_id: int, sent_at: dict[int, int]) -> None:
-        self._bus, self._speeds_id, self._sent_at = bus, speeds_id, sent_at
+    def __init__(self, bus: can.BusABC, speeds: MessageLayout, sent_at: dict[int, int]) -> None:
+        self._bus, self._speeds, self._sent_at = bus, speeds, sent_at
+        self._step = speeds.signal(STEP)
         self.frames, self.bits = 0, 0
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self._bus.send(msg, timeout)
-        if msg.arbitration_id == self._speeds_id:
-            self._sent_at[msg.data[1] >> 4 | (msg.data[2] & 0x0F) << 4] = time.monotonic_ns()
+        if msg.arbitration_id == self._speeds.frame_id:
+            self._sent_at[self._step.raw(bytes(msg.data))] = time.monotonic_ns()
         self.frames += 1
         self.bits += frame_bits(msg.arbitration_id, bytes(msg.data))
 
@@ -54,7 +57,7 @@ class ProbedPlant(PlantNode):
         super().__init__(*args, **kwargs)
         self.sent_at: dict[int, int] = {}
         dbc = self.io.dbc
-        self.bus = CountingBus(self.io.bus, dbc.message("PLANT_Speeds").frame_id, self.sent_at)
+        self.bus = CountingBus(self.io.bus, dbc.layout("PLANT_Speeds"), self.sent_at)
         self.io.bus = self.bus
         self.arrived_ns: list[int] = []
         self.used_ns: list[int] = []
@@ -68,7 +71,7 @@ class ProbedPlant(PlantNode):
             self.rx_bits += frame_bits(msg.arbitration_id, bytes(msg.data))
             if values is None or msg.arbitration_id != self.command_id:
                 continue
-            sent = self.sent_at.pop(int(values["Step"]), None)
+            sent = self.sent_at.pop(int(values[STEP]), None)
             if sent is not None:
                 self.arrived_ns.append(arrived - sent)
                 self.used_ns.append(now_ns - sent)
@@ -84,7 +87,7 @@ class ProbedPlant(PlantNode):
                 "bits_per_s": (self.bus.bits + self.rx_bits) / wall,
                 "plant_frames_per_s": self.bus.frames / wall,
                 "ecu_frames_per_s": self.rx_frames / wall,
-                "plant_lateness": summarise_ns(self.timing.samples, 1_000_000),
+                "plant_lateness": summarise_ns(self.timing.samples, self.loop.plant_ns),
                 "peak_rss_mib": peak_rss_mib()}
 
 
@@ -93,9 +96,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--probe-out", type=Path, required=True)
 
     def body(args: argparse.Namespace) -> int:
-        started = start(args, "plant", lambda dbc: [m.frame_id for m in dbc.received_by(NODE)])
+        started = start(args, NODE)
         node = ProbedPlant(started, args.peer_timeout)
-        n_control = round(duration_s(args, started.config) / (0.001 * STEPS_PER_CONTROL))
+        n_control = started.timing.control_steps(duration_s(args, started.config))
         try:
             node.run_realtime(n_control)
         finally:

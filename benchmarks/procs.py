@@ -1,5 +1,6 @@
-"""Child processes of the benchmarks: the project's modules run with this checkout on the
-path, and each child's peak RSS read from the kernel (VmHWM in /proc/PID/status).
+"""Child processes of the benchmarks (on `hevhil.supervisor`): the project's modules run with
+this checkout on the path, and each child's peak RSS read from the kernel (VmHWM in
+/proc/PID/status) while it runs.
 
 Not wait4's ru_maxrss: Linux carries the parent's high-water mark across fork + exec into
 the child's ru_maxrss, so every child would report at least this (larger) process's peak.
@@ -9,17 +10,13 @@ VmHWM belongs to the child's own address space, made fresh by exec.
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from hevhil.supervisor import Child, Group, module_argv
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def module_argv(module: str, *args: str) -> list[str]:
-    return [sys.executable, "-m", module, *args]
 
 
 def child_env() -> dict[str, str]:
@@ -37,55 +34,37 @@ class Finished:
     output: str
 
 
-class Child:
-    """A started child; `finish()` reaps it with wait4 to read its own peak RSS."""
+class Children:
+    """Benchmark children in one group, their output to log files, their VmHWM sampled."""
 
-    def __init__(self, argv: list[str], log: Path) -> None:
-        self.log = log
-        self._out = log.open("w", encoding="utf-8")
-        self.started = time.perf_counter()
-        self.proc = subprocess.Popen(argv, stdout=self._out, stderr=subprocess.STDOUT,
-                                     env=child_env(), cwd=ROOT)
+    def __init__(self) -> None:
+        self.group = Group()
+        self.peak_mib: dict[str, float] = {}
 
-        self.peak_mib = 0.0
-        self.done: Finished | None = None
+    def start(self, name: str, module: str, args: list[str], log: Path) -> Child:
+        self.peak_mib[name] = 0.0
+        return self.group.start(name, module_argv(module, *args), cwd=ROOT, env=child_env(),
+                                log=log)
 
-    def poll(self) -> Finished | None:
-        """Sample the child's VmHWM; reap it (once) if it has exited."""
-        if self.done is None:
-            self.peak_mib = max(self.peak_mib, peak_rss_mib(self.proc.pid))
-            pid, status = os.waitpid(self.proc.pid, os.WNOHANG)
-            if pid:
-                self._reap(status)
-        return self.done
+    def _sample(self) -> None:
+        for name, child in self.group.children.items():
+            if child.poll() is None:
+                self.peak_mib[name] = max(self.peak_mib[name], peak_rss_mib(child.pid))
 
-    def _reap(self, status: int) -> None:
-        self.proc.returncode = os.waitstatus_to_exitcode(status)
-        self._out.close()
-        self.done = Finished(self.proc.returncode, self.peak_mib,
-                             time.perf_counter() - self.started,
-                             self.log.read_text(encoding="utf-8", errors="replace"))
-
-    def finish(self, timeout_s: float) -> Finished:
-        return finish_all([self], timeout_s)[0]
-
-    def kill(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
+    def finish(self, timeout_s: float) -> dict[str, Finished]:
+        """Wait for all (one failing stops the rest), sampling them; kill what outlives
+        `timeout_s`."""
+        self.group.watch(timeout_s, on_poll=self._sample)
+        self.group.stop()
+        return {name: _finished(child, self.peak_mib[name])
+                for name, child in self.group.children.items()}
 
 
-def finish_all(children: list[Child], timeout_s: float) -> list[Finished]:
-    """Wait for every child, sampling all of them meanwhile; kill what outlives `timeout_s`."""
-    deadline = time.monotonic() + timeout_s
-    while any([c.poll() is None for c in children]):  # a list: poll (sample) every child
-        if time.monotonic() > deadline:
-            for child in children:
-                if child.done is None:
-                    child.proc.kill()
-                    child._reap(os.waitpid(child.proc.pid, 0)[1])
-            break
-        time.sleep(0.02)  # polling child processes, not waiting on a result
-    return [c.done for c in children]  # type: ignore[misc]
+def _finished(child: Child, peak_mib: float) -> Finished:
+    code = child.poll()
+    ended = child.ended if child.ended is not None else time.monotonic()
+    return Finished(-1 if code is None else code, peak_mib, ended - child.started,
+                    "\n".join(child.lines))
 
 
 def peak_rss_mib(pid: int | str = "self") -> float:
@@ -101,4 +80,6 @@ def peak_rss_mib(pid: int | str = "self") -> float:
 
 
 def run_module(module: str, args: list[str], log: Path, timeout_s: float) -> Finished:
-    return Child(module_argv(module, *args), log).finish(timeout_s)
+    children = Children()
+    children.start(module, module, args, log)
+    return children.finish(timeout_s)[module]

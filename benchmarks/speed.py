@@ -17,8 +17,10 @@ from pathlib import Path
 
 from benchmarks.stats import summarise_ns
 from hevhil.config import Config
+from hevhil.dbc import load_dbc
 from hevhil.link import Link
-from hevhil.simulate import PLANT_DT, STEPS_PER_CONTROL, simulate
+from hevhil.nodes import LoopTiming
+from hevhil.simulate import simulate
 
 
 class RecordingLink(Link):
@@ -57,22 +59,21 @@ def ecu_step_times(config: Config, case: str, link: RecordingLink) -> dict:
     from ecu_node.ecu import Ecu
 
     ecu = Ecu(config.vehicle, config.scenario, config.controllers, case)
+    dbc = load_dbc()
+    timing, command_layout = LoopTiming.from_dbc(dbc), dbc.layout("ECU_Command")
+    # The plant got the command after DBC quantisation: equal to within half a raw step.
+    half_step = {s.name: s.scale / 2 for s in command_layout.signals}
     clock = time.perf_counter_ns
     samples, identical = [], True
     for k, seen in enumerate(link.seen_by_ecu):
-        t_k = k * STEPS_PER_CONTROL * PLANT_DT  # exactly as hevhil.simulate computes it
+        t_k = timing.step_time(k)  # exactly as the in-process run computes it
         before = clock()
         command = ecu.step(seen, t_k)
         samples.append(clock() - before)
         sent = link.seen_by_plant[k]
-        identical = identical and all(abs(command[n] - sent[n]) <= _lsb(n) for n in command)
+        identical = identical and all(abs(command[n] - sent[n]) <= half_step[n] for n in command)
     out = {"case": case, **summarise_ns(samples), "replay_matches_run": identical}
     return out
-
-
-def _lsb(name: str) -> float:
-    # The plant got the command after DBC quantisation: equal to within half a raw step.
-    return {"EngineTorqueReq": 0.125, "MotorTorqueReq": 0.25, "ClutchForceReq": 2.0}.get(name, 0)
 
 
 def save_recording(link: RecordingLink, path: Path) -> None:
