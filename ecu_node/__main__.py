@@ -3,35 +3,32 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from ecu_node.node import NODE, EcuNode
-from hevhil.nodes import (
-    CONTROL_PERIOD_NS,
-    EXIT_OK,
-    duration_s,
-    main_guard,
-    node_parser,
-    run_to_summary,
-    start,
-)
+from hevhil.node_cli import EXIT_OK, main_guard, node_parser
+from hevhil.nodes import duration_s, run_to_summary, start
+
+log = logging.getLogger("ecu_node")
 
 
-def _print_summary(node: EcuNode, summary: dict) -> None:
+def _report(node: EcuNode, summary: dict[str, Any]) -> None:
     timing = summary["timing"]
-    print(f"ecu: {node.k + 1} control steps; response p50 {timing['lateness_p50_us']:.0f} us "
-          f"p99 {timing['lateness_p99_us']:.0f} us max {timing['lateness_max_us']:.0f} us; "
-          f"overruns {timing['overruns']}", flush=True)
+    log.info("%d control steps; response p50 %.0f us p99 %.0f us max %.0f us; overruns %s",
+             node.k + 1, timing["lateness_p50_us"], timing["lateness_p99_us"],
+             timing["lateness_max_us"], timing["overruns"])
 
 
 def _run(args: argparse.Namespace) -> int:
-    started = start(args, "ecu", lambda dbc: [m.frame_id for m in dbc.received_by(NODE)])
+    started = start(args, NODE)
     node = EcuNode(started, args.case, args.clock == "realtime", args.peer_timeout)
-    n_control = round(duration_s(args, started.config) / (CONTROL_PERIOD_NS / 1e9))
+    n_control = started.timing.control_steps(duration_s(args, started.config))
     run_to_summary(started, lambda: node.run(n_control),
                    lambda: node.summary(args.clock, args.case), args.summary,
-                   lambda summary: _print_summary(node, summary))
+                   lambda summary: _report(node, summary))
     return EXIT_OK
 
 

@@ -2,15 +2,15 @@
 
 On every PLANT_Speeds that passes its checks the ECU steps the controller with the latest
 PLANT_Torques and PLANT_Speeds values (the same merged view as `hevhil.link.Link`) and sends
-ECU_Command with the same Step. Its time is the plant's step count (t = k * 2 ms, k unwrapped
-from the 8-bit Step by ecu_node.safety.StepClock), so lockstep and in-process runs see the
-same t. Safe state (ecu_node.safety.EcuGuard): without valid plant data, without a synchronised
-step count (`--rejoin`, or a long loss) or with a peer whose DbcHash differs from ours, it
-sends zero torque and an open clutch and flags PlantDataInvalid / DbcMismatch in ECU_Status;
-when data returns it re-synchronises its mode with the plant's reported clutch state.
-ECU_Status (100 ms) and ECU_Heartbeat (1 s) follow the DBC's cycle times: on step time in
-lockstep, on the wall clock in realtime. A plant that goes silent is waited for (in the safe
-state) up to --peer-timeout.
+ECU_Command with the same Step. Its time is the plant's step count (t = k times the DBC's
+control period, k unwrapped from the Step by ecu_node.safety.StepClock), so lockstep and
+in-process runs see the same t. Safe state (ecu_node.safety.EcuGuard): without valid plant data,
+without a synchronised step count (`--rejoin`, or a long loss) or with a peer whose DbcHash
+differs from ours, it sends zero torque and an open clutch and flags PlantDataInvalid /
+DbcMismatch in ECU_Status; when data returns it re-synchronises its mode with the plant's
+reported clutch state. ECU_Status and ECU_Heartbeat follow the DBC's cycle times: on step
+time in lockstep, on the wall clock in realtime. A plant that goes silent is waited for (in
+the safe state) up to --peer-timeout.
 
 Timing: the response time from a trigger frame's arrival to the command leaving is booked as
 lateness; one longer than a control period is an overrun (the plant could not use it in time).
@@ -18,26 +18,22 @@ lateness; one longer than a control period is an overrun (the plant could not us
 
 from __future__ import annotations
 
+import logging
 import time
 from typing import Any
 
 import can
 
 from ecu_node.ecu import Ecu
-from ecu_node.safety import PHASE_PERIOD, EcuGuard, StepClock
+from ecu_node.safety import EcuGuard, StepClock, StepPhase
 from hevhil.clock import LatenessStats
 from hevhil.codec import Decoder
 from hevhil.errors import ConfigError
 from hevhil.inject_plan import FaultHook
-from hevhil.nodes import (
-    CONTROL_PERIOD_NS,
-    Cyclic,
-    DbcIdentity,
-    PeerLost,
-    Started,
-    Transmitter,
-)
-from hevhil.simulate import PLANT_DT, STEPS_PER_CONTROL
+from hevhil.node_cli import PeerLost
+from hevhil.nodes import Cyclic, DbcIdentity, Started, Transmitter, safe_command
+
+log = logging.getLogger(__name__)
 
 NODE = "ECU"
 PROTOCOL_VERSION = 1
@@ -52,9 +48,11 @@ class EcuNode:
                  silence_timeout_s: float = 2.0) -> None:
         self.io = started
         config, dbc = started.config, started.dbc
+        self.loop = started.timing
         self.ecu = Ecu(config.vehicle, config.scenario, config.controllers, case)
-        self.guard = EcuGuard(self.ecu)
-        self.identity = DbcIdentity("ecu", dbc, "PLANT_Heartbeat")
+        self.case_code = dbc.case_code(case)
+        self.guard = EcuGuard(self.ecu, safe_command(dbc), dbc.code("ClutchState", "LOCKED"))
+        self.identity = DbcIdentity(dbc, "PLANT_Heartbeat")
         self.heartbeat_id = dbc.message("PLANT_Heartbeat").frame_id
         self.hook = FaultHook(started.faults, dbc, NODE) if started.faults else None
         self._speeds_ns = 0  # arrival of the last PLANT_Speeds handled
@@ -64,7 +62,9 @@ class EcuNode:
         if rejoin and not realtime:
             raise ConfigError("--rejoin: only with --clock realtime (a lockstep plant stops "
                               "when its ECU does)")
-        self.clock = StepClock(synchronised=not rejoin, realtime=realtime)
+        self.phase = StepPhase(dbc.step_modulo, dbc.control_steps("PLANT_Heartbeat"),
+                               dbc.control_period_ns)
+        self.clock = StepClock(self.phase, synchronised=not rejoin, realtime=realtime)
         self.realtime = realtime
         self.tx = Transmitter(started, NODE)
         self.rx = Decoder(dbc, NODE, start_ns=time.monotonic_ns() if realtime else 0)
@@ -75,15 +75,17 @@ class EcuNode:
         self.peer_timeout_s, self.silence_timeout_s = peer_timeout_s, silence_timeout_s
         self.seen: dict[str, float] = {}
         self.k = -1  # last control step answered, unwrapped
-        self.timing = LatenessStats(CONTROL_PERIOD_NS)
+        self.timing = LatenessStats(self.loop.control_ns)
         self.t0_ns = time.monotonic_ns()
         self.now_ns = 0
 
     def run(self, n_control: int) -> None:
         """Answer the plant until its last step, or fail when it goes silent too early."""
-        if not self.clock.synchronised and n_control > PHASE_PERIOD:
+        period = self.phase.period
+        if not self.clock.synchronised and n_control > period:
             raise ConfigError(f"--rejoin: the heartbeat phase fixes the step only within "
-                              f"{PHASE_PERIOD * 2 / 1000:g} s; this run has {n_control} steps")
+                              f"{period * self.loop.control_ns / 1e9:g} s; this run has "
+                              f"{n_control} steps")
         last_heard = time.monotonic()
         while self.k < n_control - 1:
             self._idle_frames()
@@ -115,7 +117,7 @@ class EcuNode:
         """The plant's time as the ECU knows it: its last step plus the wall time since
         (so frames held back by a delay fall due even while no PLANT_Speeds gets through)."""
         since = (time.monotonic_ns() - self._speeds_ns) / 1e9 if self._speeds_ns else 0.0
-        return max(self.k, 0) * CONTROL_PERIOD_NS / 1e9 + since
+        return max(self.k, 0) * self.loop.control_ns / 1e9 + since
 
     def _release_due(self) -> None:
         if self.hook:
@@ -126,7 +128,7 @@ class EcuNode:
         # The step clock judges gaps on the kernel's receive time where the bus gives one, so
         # an ECU that was merely starved (frames waiting in its socket) sees no gap.
         self._kernel_ns = int(msg.timestamp * 1e9) if msg.timestamp else arrived_ns
-        now = time.monotonic_ns() if self.realtime else (self.k + 1) * CONTROL_PERIOD_NS
+        now = time.monotonic_ns() if self.realtime else (self.k + 1) * self.loop.control_ns
         self.now_ns = now
         values = self.rx.decode(msg, now)
         if values is not None and msg.arbitration_id == self.heartbeat_id:
@@ -139,12 +141,9 @@ class EcuNode:
             self._control(int(values["Step"]), now, arrived_ns)
 
     def _on_heartbeat(self, values: dict[str, float], arrived_ns: int) -> None:
-        line = self.identity.check(values)
-        if line is not None:
-            print(line, flush=True)
+        self.identity.check(values)
         if self.clock.on_heartbeat(self._kernel_ns):
-            print(f"ecu: step count synchronised from the heartbeat phase: k={self.clock.k}",
-                  flush=True)
+            log.info("step count synchronised from the heartbeat phase: k=%s", self.clock.k)
 
     def _control(self, step: int, now_ns: int, arrived_ns: int) -> None:
         if self.clock.behind(step, self._kernel_ns):
@@ -154,13 +153,13 @@ class EcuNode:
         self._speeds_ns = time.monotonic_ns()  # handled now (arrival may be a backlog ago)
         self.k = self.k if k is None else k
         valid = all(self.rx.valid(n, now_ns) for n in self.ids.values())
-        # t as hevhil.simulate computes it, to the last bit: mode timers compare against it.
-        t = max(self.k, 0) * STEPS_PER_CONTROL * PLANT_DT
+        # t as the in-process harness computes it, to the last bit: mode timers compare to it.
+        t = self.loop.step_time(max(self.k, 0))
         command = self.guard.step(self.seen, valid and k is not None, self.identity.mismatch, t)
         self.tx.send("ECU_Command", command, step=step)
         self.timing.record(arrived_ns, time.monotonic_ns())
         if not self.realtime:
-            self._cyclic_frames(self.k * CONTROL_PERIOD_NS)
+            self._cyclic_frames(self.k * self.loop.control_ns)
 
     def _idle_frames(self) -> None:
         """Realtime: cyclic frames on the wall clock. Lockstep: heartbeats until the first step."""
@@ -171,8 +170,9 @@ class EcuNode:
 
     def _cyclic_frames(self, clock_ns: int) -> None:
         if self.status_due.due(clock_ns):
-            status = {"Case": 0, "SlidingVariable": 0.0, "EngineSpeedTarget": 0.0,
-                      **self.guard.status(), "Overruns": min(self.timing.overruns, 65535)}
+            # beyond the DBC's range the encoder saturates Overruns, and counts it
+            status = {"Case": self.case_code, "SlidingVariable": 0.0, "EngineSpeedTarget": 0.0,
+                      **self.guard.status(), "Overruns": self.timing.overruns}
             self.tx.send("ECU_Status", status)
         if self.heartbeat_due.due(clock_ns):
             self._send_heartbeat()

@@ -1,3 +1,8 @@
 """hevhil: a real-time HIL emulator over CAN for a parallel HEV clutch-slip study."""
 
-__version__ = "0.1.0"
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("hevhil")
+except PackageNotFoundError:  # a source tree on the path, not installed: no version to tell
+    __version__ = "unknown"

@@ -12,6 +12,7 @@ Run `python -m hevhil.busload [DBC] [--bitrate N]` to print the table.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -19,9 +20,11 @@ from pathlib import Path
 
 import cantools
 
+from hevhil import console
 from hevhil.errors import DbcError
 from hevhil.paths import default_dbc_path
 
+log = logging.getLogger(__name__)
 _STUFFABLE_HEADER_BITS = {False: 34, True: 54}  # SOF..CRC without data, by is_extended
 _UNSTUFFED_TAIL_BITS = 13  # CRC delimiter, ACK slot + delimiter, EOF (7), interframe space (3)
 
@@ -121,12 +124,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("dbc", nargs="?", type=Path, default=default_dbc_path(),
                         help="DBC file (default: the shipped one, %(default)s)")
     parser.add_argument("--bitrate", type=int, help="bit/s (default: the DBC's Baudrate)")
+    console.add_verbosity_arguments(parser)
     args = parser.parse_args(argv)
+    console.setup("hevhil.busload", console.verbosity(args))
     try:
         db = cantools.database.load_file(args.dbc)
         print(render(bus_load(db, args.bitrate)))
     except (OSError, BusLoadError, cantools.database.UnsupportedDatabaseFormatError) as error:
-        print(f"hevhil.busload: {args.dbc}: {error}", file=sys.stderr)
+        log.error("%s: %s", args.dbc, error)
         return 2
     return 0
 

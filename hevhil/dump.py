@@ -17,6 +17,7 @@ three spaces, [DLC], then " XX" per byte after one more space. `--decode` append
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import time
 from typing import TextIO
@@ -27,6 +28,8 @@ from cantools.database.can import Message
 
 from hevhil.bus import add_bus_arguments, open_bus, resolve
 from hevhil.dbc import load_dbc
+
+log = logging.getLogger(__name__)
 
 
 class CandumpFormatter:
@@ -116,7 +119,7 @@ def run_dump(args: argparse.Namespace) -> int:
     db = load_dbc(args.dbc).db if args.decode else None
     ifname = args.ifname or str(resolve(args)["channel"])
     bus, description = open_bus(args)
-    print(f"hevhil dump: {description}", file=sys.stderr)
+    log.info("%s", description)
     try:
         dump(bus, CandumpFormatter(ifname), sys.stdout, db=db, duration_s=args.duration,
              count=args.count)

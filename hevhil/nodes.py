@@ -1,21 +1,23 @@
-"""What the two node processes share: their flags, start-up, cyclic schedules and exit.
+"""What the two node loops share: start-up, their clocks, cyclic frames, sending and the summary.
 
-Both `python -m plant_node` and `python -m ecu_node` take exactly these flags (python-can's
-bus flags from `hevhil.bus`, then --clock, --case, --config, --duration, --summary, --dbc),
-print the resolved bus and configuration at start-up, and leave a JSON summary at exit.
-A HevhilError at start-up is one line and exit status 2; SIGTERM stops a node like Ctrl-C.
+- `start(args, node)` loads the DBC and the configuration, checks the case against the DBC,
+  opens the bus filtered to what the node receives and says what it resolved, in one line
+  each; a node's loop then reads the bus itself (`BusReader`).
+- `LoopTiming` is the loop's clock: the control period from the DBC, the plant's 1 ms step,
+  how many plant steps one control step holds.
+- `Transmitter` encodes and sends one node's messages and counts what it sent or lost;
+  `Cyclic` is a cyclic message's schedule; `DbcIdentity` compares the peer's DBC hash.
+- `run_to_summary` runs a loop and, however it ends, closes the bus and writes the summary.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
-import signal
-import sys
-import traceback
 from collections import Counter
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,74 +29,51 @@ from hevhil.clock import realtime_setup
 from hevhil.codec import Encoder
 from hevhil.config import Config, load_config
 from hevhil.dbc import Dbc, load_dbc
-from hevhil.errors import BusError, ConfigError, HevhilError
+from hevhil.errors import ConfigError, DbcError
 from hevhil.inbox import BusReader
 from hevhil.inject_plan import Plan, load_plan
 from hevhil.paths import default_config_dir, shown
-from hevhil.recording import Recorder, add_log_argument, check_log_path, open_log
+from hevhil.recording import Recorder, check_log_path, open_log
 
-CLOCKS = ("realtime", "lockstep")
-CASES = ("I", "II", "III")
-CONTROL_PERIOD_NS = 2_000_000  # the DBC's ECU_Command / PLANT_Speeds cycle time
-PLANT_PERIOD_NS = 1_000_000
+PLANT_PERIOD_NS = 1_000_000  # the plant model's integration step: the model's, not the DBC's
 FAULTS_FILE = "faults.yaml"  # optional in-line fault plan in a config folder
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+SAID_OUTAGES = 5  # send outages a node reports line by line (a flapping link would flood)
+COMMAND, MODE = "ECU_Command", "DriveMode"
+
+log = logging.getLogger(__name__)
 
 
-class PeerLost(BusError):
-    """The other node went silent mid-run (exit status 1, not a usage error)."""
+@dataclass(frozen=True)
+class LoopTiming:
+    """The loop's clock: the DBC's control period in whole plant steps."""
 
+    control_ns: int
+    plant_ns: int = PLANT_PERIOD_NS
 
-class Stopped(Exception):
-    """SIGTERM or Ctrl-C: finish cleanly (close the bus, write the summary)."""
+    @classmethod
+    def from_dbc(cls, dbc: Dbc) -> LoopTiming:
+        timing = cls(dbc.control_period_ns)
+        if timing.control_ns % timing.plant_ns:
+            raise DbcError(f"{dbc.path}: the control period {timing.control_ns / 1e6:g} ms is "
+                           f"not a whole number of {timing.plant_ns / 1e6:g} ms plant steps")
+        return timing
 
+    @property
+    def steps_per_control(self) -> int:
+        return self.control_ns // self.plant_ns
 
-class OneLineParser(argparse.ArgumentParser):
-    """argparse whose usage errors are one line (what and where) and exit status 2."""
+    @property
+    def plant_dt(self) -> float:
+        """The plant step in seconds."""
+        return self.plant_ns / 1e9
 
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see --help)\n")
+    def control_steps(self, duration_s: float) -> int:
+        """Control steps in a run of `duration_s` seconds."""
+        return round(duration_s / (self.plant_dt * self.steps_per_control))
 
-
-def seconds(text: str) -> float:
-    """An argparse type: a time in seconds, more than zero."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not value > 0.0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected seconds > 0, got {text}")
-    return value
-
-
-def node_parser(prog: str, description: str) -> argparse.ArgumentParser:
-    """The flags both nodes take."""
-    parser = OneLineParser(prog=prog, description=description)
-    hbus.add_bus_arguments(parser)
-    run = parser.add_argument_group("run")
-    run.add_argument("--clock", choices=CLOCKS, default="realtime",
-                     help="realtime: 1 ms wall-clock steps; lockstep: the plant advances step k "
-                          "only once the ECU's command for step k arrived (default: %(default)s)")
-    run.add_argument("--case", choices=CASES, default="III", help="controller case")
-    run.add_argument("--config", type=Path, metavar="DIR",
-                     help="folder with vehicle/scenario/controllers.yaml "
-                          f"(default: {default_config_dir()})")
-    run.add_argument("--dbc", type=Path, metavar="FILE", help="DBC file (default: the shipped one)")
-    run.add_argument("--duration", type=seconds, metavar="S",
-                     help="run length in seconds (default: the scenario's duration_s)")
-    run.add_argument("--summary", type=Path, metavar="FILE", help="write a JSON summary at exit")
-    run.add_argument("--peer-timeout", type=seconds, default=10.0, metavar="S",
-                     help="wall-clock seconds to wait for the other node (start-up, lockstep "
-                          "steps) before failing (default: %(default)s)")
-    run.add_argument("--rejoin", action="store_true",
-                     help="ECU: join a run already under way (after a restart): take the step "
-                          "count from the plant's heartbeat phase before actuating")
-    run.add_argument("--faults", type=Path, metavar="FILE",
-                     help="in-line fault plan this node applies to what it receives (default: "
-                          "faults.yaml in the config folder, if there is one)")
-    add_log_argument(run)
-    run.add_argument("--debug", action="store_true", help="show the traceback of an error")
-    return parser
+    def step_time(self, k: int) -> float:
+        """Simulated time of control step k, computed as the in-process harness does."""
+        return k * self.steps_per_control * self.plant_dt
 
 
 @dataclass
@@ -110,6 +89,10 @@ class Started:
     faults: Plan | None = None
     recorder: Recorder | None = None
 
+    @property
+    def timing(self) -> LoopTiming:
+        return LoopTiming.from_dbc(self.dbc)
+
     def close(self) -> None:
         self.bus.shutdown()
         if self.recorder is not None:
@@ -119,9 +102,6 @@ class Started:
         """Log a frame this node sent (a socketcan bus does not echo a node's own frames)."""
         if self.recorder is not None:
             self.recorder.log(frame)
-
-
-SAID_OUTAGES = 5  # send outages a node reports line by line (a flapping link would flood)
 
 
 def _reason(exc: Exception) -> str:
@@ -139,13 +119,12 @@ class Transmitter:
     def __init__(self, started: Started, node: str) -> None:
         self.io = started
         self.encoders = {m.name: Encoder(started.dbc, m.name) for m in started.dbc.sent_by(node)}
-        self.sent: Counter = Counter()
-        self.errors: Counter = Counter()
-        self.prefix = node.lower()
+        self.sent: Counter[str] = Counter()
+        self.errors: Counter[str] = Counter()
         self.lost_in_outage = 0  # frames lost since sends last succeeded
         self.outages = 0
 
-    def send(self, name: str, signals: dict[str, Any], step: int | None = None) -> None:
+    def send(self, name: str, signals: Mapping[str, Any], step: int | None = None) -> None:
         frame = self.encoders[name].encode(signals, step)
         try:
             self.io.bus.send(frame)
@@ -167,7 +146,7 @@ class Transmitter:
     def _say(self, line: str) -> None:
         """A line for each of the first outages; after that they are only counted."""
         if self.outages <= SAID_OUTAGES:
-            print(f"{self.prefix}: {line}", flush=True)
+            log.warning("%s", line)
 
     def summary(self) -> dict[str, Any]:
         return {"sent": dict(self.sent), "send_errors": dict(self.errors),
@@ -175,27 +154,29 @@ class Transmitter:
                               if e.saturated}}
 
 
-def start(args: argparse.Namespace, node: str, receive_ids: Callable[[Dbc], list[int]]) -> Started:
-    """Load DBC and config, open the bus filtered to what `node` receives, print it all.
+def start(args: argparse.Namespace, node: str) -> Started:
+    """Load DBC and config, open the bus filtered to what `node` receives, say it all.
 
-    The node's loop reads the bus itself (`BusReader`). On the realtime clock the process asks
-    for SCHED_FIFO first, so the log writer thread inherits the loop's priority too."""
+    On the realtime clock the process asks for SCHED_FIFO first, so the log writer thread
+    inherits the loop's priority too."""
     dbc = load_dbc(args.dbc)
+    LoopTiming.from_dbc(dbc)
+    dbc.case_code(args.case)
     config = load_config(args.config or default_config_dir())
     faults = fault_plan(args, config, dbc)
-    log = check_log_path(args.log) if getattr(args, "log", None) else None
+    log_path = check_log_path(args.log) if getattr(args, "log", None) else None
     priority = realtime_setup() if getattr(args, "clock", None) == "realtime" else None
-    bus, description = hbus.open_bus(args, receive_ids(dbc))
-    recorder = None if log is None else open_log(
-        log, case=args.case, config=config, dbc=dbc, bus=description, role=node)
+    bus, description = hbus.open_bus(args, [m.frame_id for m in dbc.received_by(node)])
+    recorder = None if log_path is None else open_log(
+        log_path, case=args.case, config=config, dbc=dbc, bus=description, role=node.lower())
     inbox = BusReader(bus, [] if recorder is None else [recorder])
-    print(f"{node}: bus {description}", flush=True)
+    log.info("bus %s", description)
     if priority is not None:
-        print(f"{node}: {priority}", flush=True)
-    print(f"{node}: dbc {shown(dbc.path)} hash {dbc.hash32:08x}; config {shown(config.folder)}; "
-          f"case {args.case}; clock {args.clock}", flush=True)
+        log.info("%s", priority)
+    log.info("dbc %s hash %08x; config %s; case %s; clock %s", shown(dbc.path), dbc.hash32,
+             shown(config.folder), args.case, args.clock)
     if faults is not None:
-        print(f"{node}: in-line faults from {faults.path}: {len(faults.steps)} steps", flush=True)
+        log.info("in-line faults from %s: %d steps", faults.path, len(faults.steps))
     return Started(dbc, config, bus, description, inbox, args, faults, recorder)
 
 
@@ -216,34 +197,41 @@ def fault_plan(args: argparse.Namespace, config: Config, dbc: Dbc) -> Plan | Non
 class DbcIdentity:
     """The DBC identity check: the peer's heartbeat DbcHash against our own.
 
-    `check(heartbeat)` takes the peer's last decoded heartbeat (or None) and returns a line to
-    print when the verdict changes; `mismatch` gates actuation until a matching hash is seen.
+    `check(heartbeat)` takes the peer's last decoded heartbeat (or None) and says (logs) when
+    the verdict changes; `mismatch` gates actuation until a matching hash is seen.
     """
 
-    def __init__(self, node: str, dbc: Dbc, peer_heartbeat: str) -> None:
-        self.node, self.own, self.peer_heartbeat = node, dbc.hash32, peer_heartbeat
+    def __init__(self, dbc: Dbc, peer_heartbeat: str) -> None:
+        self.own, self.peer_heartbeat = dbc.hash32, peer_heartbeat
         self.path = dbc.path
         self.mismatch = False
         self.peer_hash: int | None = None
 
-    def check(self, heartbeat: Mapping[str, float] | None) -> str | None:
+    def check(self, heartbeat: Mapping[str, float] | None) -> None:
         if heartbeat is None or int(heartbeat["DbcHash"]) == self.peer_hash:
-            return None
+            return
         self.peer_hash = int(heartbeat["DbcHash"])
         was, self.mismatch = self.mismatch, self.peer_hash != self.own
         if self.mismatch:
-            return (f"{self.node}: DBC mismatch: {self.peer_heartbeat} DbcHash "
-                    f"{self.peer_hash:08x} != ours {self.own:08x} ({self.path}): "
-                    "refusing to actuate")
-        return f"{self.node}: DBC identity confirmed ({self.own:08x})" if was else None
+            log.warning("DBC mismatch: %s DbcHash %08x != ours %08x (%s): refusing to actuate",
+                        self.peer_heartbeat, self.peer_hash, self.own, self.path)
+        elif was:
+            log.info("DBC identity confirmed (%08x)", self.own)
 
     def summary(self) -> dict[str, object]:
         return {"own": f"{self.own:08x}", "mismatch": self.mismatch,
                 "peer": None if self.peer_hash is None else f"{self.peer_hash:08x}"}
 
 
+def safe_command(dbc: Dbc) -> dict[str, float]:
+    """ECU_Command's safe values, what either node falls back to: every signal at zero (no
+    torque, clutch open, no starter, no ignition) and DriveMode SAFE."""
+    safe = dbc.code(MODE, "SAFE")
+    return {name: float(safe) if name == MODE else 0.0 for name in dbc.app_signals(COMMAND)}
+
+
 def duration_s(args: argparse.Namespace, config: Config) -> float:
-    return float(args.duration if args.duration is not None else config.scenario["duration_s"])
+    return float(args.duration if args.duration is not None else config.scenario.duration_s)
 
 
 class Cyclic:
@@ -272,13 +260,14 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-def write_summary(path: Path | None, summary: dict) -> None:
+def write_summary(path: Path | None, summary: Mapping[str, Any]) -> None:
     if path is not None:
-        path.write_text(json.dumps(jsonable(summary), indent=2) + "\n", encoding="utf-8")
+        path.write_text(json.dumps(jsonable(dict(summary)), indent=2) + "\n", encoding="utf-8")
 
 
-def run_to_summary(started: Started, loop: Callable[[], None], summary: Callable[[], dict],
-                   path: Path | None, report: Callable[[dict], None]) -> None:
+def run_to_summary(started: Started, loop: Callable[[], None],
+                   summary: Callable[[], dict[str, Any]], path: Path | None,
+                   report: Callable[[dict[str, Any]], None]) -> None:
     """Run a node's loop; however it ends, close the bus, then write and report the summary.
 
     The summary records how far the run got and the error that ended it, so a failed or
@@ -298,29 +287,11 @@ def run_to_summary(started: Started, loop: Callable[[], None], summary: Callable
         report(result)
 
 
-def _raise_stopped(signum: int, _frame: object) -> None:
-    raise Stopped(signal.Signals(signum).name)
-
-
-def _error_line(node: str, exc: Exception, args: argparse.Namespace) -> None:
-    if getattr(args, "debug", False):
-        traceback.print_exception(exc)
-    print(f"{node}: error: {exc}", file=sys.stderr, flush=True)
-
-
-def main_guard(node: str, body: Callable[[argparse.Namespace], int],
-               parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:
-    """Parse, run `body`, and turn errors into one line and an exit status."""
-    args = parser.parse_args(argv)
-    signal.signal(signal.SIGTERM, _raise_stopped)
-    try:
-        return body(args)
-    except PeerLost as exc:
-        _error_line(node, exc, args)
-        return EXIT_FAILED
-    except HevhilError as exc:
-        _error_line(node, exc, args)
-        return EXIT_USAGE
-    except (Stopped, KeyboardInterrupt):
-        print(f"{node}: stopped", file=sys.stderr, flush=True)
-        return EXIT_INTERRUPTED
+def timing_line(t: Mapping[str, Any]) -> str:
+    """'N steps, lateness p50/p99/max, overruns' (or the rate when nothing was paced)."""
+    if t.get("lateness_p50_us") is None:
+        rate = t.get("steps_per_s")
+        return f"{t['steps']} steps, not paced (lockstep), {rate or 0:.0f} steps/s"
+    return (f"{t['steps']} steps, lateness p50 {t['lateness_p50_us']:.0f} us, "
+            f"p99 {t['lateness_p99_us']:.0f} us, max {t['lateness_max_us']:.0f} us, "
+            f"overruns {t['overruns']}")

@@ -3,24 +3,30 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Sequence
+from typing import Any
 
-from hevhil.nodes import EXIT_OK, duration_s, main_guard, node_parser, run_to_summary, start
-from hevhil.runner import timing_line
-from hevhil.simulate import STEPS_PER_CONTROL
+from hevhil.node_cli import EXIT_OK, main_guard, node_parser
+from hevhil.nodes import duration_s, run_to_summary, start, timing_line
 from plant_node.node import NODE, PlantNode
+
+log = logging.getLogger("plant_node")
 
 
 def _run(args: argparse.Namespace) -> int:
-    started = start(args, "plant", lambda dbc: [m.frame_id for m in dbc.received_by(NODE)])
+    started = start(args, NODE)
     node = PlantNode(started, args.peer_timeout)
-    n_control = round(duration_s(args, started.config) / (0.001 * STEPS_PER_CONTROL))
+    n_control = started.timing.control_steps(duration_s(args, started.config))
     loop = node.run_lockstep if args.clock == "lockstep" else node.run_realtime
+
+    def report(summary: dict[str, Any]) -> None:
+        log.info("%d steps in %.2f s; %s", node.steps_done, node.wall_s,
+                 timing_line(summary["timing"]))
+
     run_to_summary(started, lambda: loop(n_control), lambda: node.summary(args.clock, args.case),
-                   args.summary, lambda summary: print(
-                       f"plant: {node.steps_done} steps in {node.wall_s:.2f} s; "
-                       f"{timing_line(summary['timing'])}", flush=True))
+                   args.summary, report)
     return EXIT_OK
 
 

@@ -1,12 +1,13 @@
 """The plant node: the Plant model stepped at 1 ms, wired to the ECU by the DBC's frames only.
 
-Each control step j (2 ms = 2 plant steps) the plant sends PLANT_Torques then PLANT_Speeds
-(Step = j mod 256) from its measurements, its cyclic PLANT_Status and PLANT_Heartbeat when due
-(DBC cycle times, on simulated time), and steps the model with the latest valid ECU_Command.
+Each control step j (the DBC's control period, a whole number of 1 ms plant steps) the plant
+sends PLANT_Torques then PLANT_Speeds (Step = j modulo the Step range) from its measurements,
+its cyclic PLANT_Status and PLANT_Heartbeat when due (DBC cycle times, on simulated time), and
+steps the model with the latest valid ECU_Command.
 
 - lockstep: after sending step j's frames it waits (bounded, wall clock only as a watchdog)
-  for the ECU_Command with Step j, then steps twice. The order is the in-process one
-  (`hevhil.simulate`): measurements -> encode -> decode -> ECU -> encode -> decode -> 2 steps.
+  for the ECU_Command with Step j, then steps the plant steps of one control step. The order
+  is the in-process one: measurements -> encode -> decode -> ECU -> encode -> decode -> steps.
 - realtime: a `Pacer` on absolute 1 ms deadlines; whatever command is valid at a tick is used.
 
 Safe state (plant_node.safety): without a valid command the plant holds the last one for the
@@ -17,6 +18,7 @@ ECU_Heartbeat whose DbcHash differs from ours (DbcIdentity) makes it refuse at o
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from typing import Any
@@ -24,27 +26,20 @@ from typing import Any
 from hevhil import metrics
 from hevhil.clock import LatenessStats, Pacer
 from hevhil.codec import Decoder
+from hevhil.drive_cycle import DriveCycle
 from hevhil.inject_plan import FaultHook
-from hevhil.nodes import (
-    CONTROL_PERIOD_NS,
-    PLANT_PERIOD_NS,
-    Cyclic,
-    DbcIdentity,
-    PeerLost,
-    Started,
-    Transmitter,
-)
-from hevhil.simulate import target_speed_kmh
+from hevhil.node_cli import PeerLost
+from hevhil.nodes import Cyclic, DbcIdentity, Started, Transmitter, safe_command
+from hevhil.receiver import TIMEOUT_CYCLES
 from hevhil.trace import Trace
 from plant_node.plant import Plant
 from plant_node.safety import CommandGuard
 
 NODE = "PLANT"
-STEPS_PER_CONTROL = CONTROL_PERIOD_NS // PLANT_PERIOD_NS
-PLANT_DT = PLANT_PERIOD_NS / 1e9
 PROTOCOL_VERSION = 1
-PROGRESS_STEPS = 1000
-TIMEOUT_CYCLES = 3  # the receiver's timeout, in ECU_Command cycles: the hold time
+PROGRESS_S = 1.0  # a progress line per simulated second
+
+log = logging.getLogger(__name__)
 
 
 class PlantNode:
@@ -53,21 +48,24 @@ class PlantNode:
     def __init__(self, started: Started, peer_timeout_s: float) -> None:
         self.io = started
         scenario = started.config.scenario
-        self.cycle = scenario["drive_cycle"]
-        self.slope = math.atan(scenario["slope_percent"] / 100.0)
-        self.plant = Plant(started.config.vehicle, initial_speed_kmh=self.cycle[0][1])
+        self.loop = started.timing
+        self.cycle = DriveCycle(scenario.drive_cycle)
+        self.slope = math.atan(scenario.slope_percent / 100.0)
+        self.plant = Plant(started.config.vehicle, initial_speed_kmh=self.cycle.initial_kmh)
         dbc = started.dbc
         self.tx = Transmitter(started, NODE)
         self.rx = Decoder(dbc, NODE)
         self.command_id = dbc.message("ECU_Command").frame_id
+        self.step_modulo = dbc.step_modulo
         self.status_due = Cyclic(dbc.cycle_ns("PLANT_Status"))
         self.heartbeat_due = Cyclic(dbc.cycle_ns("PLANT_Heartbeat"))
         self.peer_timeout_s = peer_timeout_s
         self.trace = Trace()
-        self.timing = LatenessStats(PLANT_PERIOD_NS)
+        self.timing = LatenessStats(self.loop.plant_ns)
         self.command_timeout = False
-        self.guard = CommandGuard(TIMEOUT_CYCLES * dbc.cycle_ns("ECU_Command"))
-        self.identity = DbcIdentity("plant", dbc, "ECU_Heartbeat")
+        self.guard = CommandGuard(TIMEOUT_CYCLES * dbc.cycle_ns("ECU_Command"), safe_command(dbc))
+        self.identity = DbcIdentity(dbc, "ECU_Heartbeat")
+        self.progress_steps = round(PROGRESS_S / self.loop.plant_dt)
         self.hook = FaultHook(started.faults, dbc, NODE) if started.faults else None
         self.steps_done = 0
         self.wall_s = 0.0
@@ -77,28 +75,32 @@ class PlantNode:
     def run_lockstep(self, n_control: int) -> None:
         self.await_peer()
         wall0 = time.monotonic()
+        control_ns, steps = self.loop.control_ns, self.loop.steps_per_control
         for j in range(n_control):
-            now = self.now_ns = j * CONTROL_PERIOD_NS
+            now = self.now_ns = j * control_ns
             self._send_control(j)
             self._send_cyclic(now)
-            command = self._guarded(self._await_command(j, now), now, CONTROL_PERIOD_NS / 1e9)
-            for _ in range(STEPS_PER_CONTROL):
+            command = self._guarded(self._await_command(j, now), now, control_ns / 1e9)
+            for _ in range(steps):
                 self._step(command)
         self.wall_s = time.monotonic() - wall0
 
-    def run_realtime(self, n_control: int) -> None:
+    def run_realtime(self, n_control: int, pacer: Pacer | None = None) -> None:
+        """Paced plant steps for `n_control` control steps (`pacer`: the 1 ms one, or a
+        benchmark's instrumented one)."""
         self.await_peer()
-        pacer = Pacer(PLANT_PERIOD_NS)
+        pacer = pacer or Pacer(self.loop.plant_ns)
         self.timing = pacer.stats
         pacer.start()
         self.rx = Decoder(self.io.dbc, NODE, start_ns=pacer.t0_ns)
-        for tick in range(n_control * STEPS_PER_CONTROL):
+        steps = self.loop.steps_per_control
+        for tick in range(n_control * steps):
             pacer.wait()
             now = self.now_ns = time.monotonic_ns()
             self._receive_pending(now)
-            if tick % STEPS_PER_CONTROL == 0:
-                self._send_control(tick // STEPS_PER_CONTROL)
-            self._send_cyclic(tick * PLANT_PERIOD_NS)
+            if tick % steps == 0:
+                self._send_control(tick // steps)
+            self._send_cyclic(tick * self.loop.plant_ns)
             self._step(self._current_command(now))
         self.wall_s = (time.monotonic_ns() - pacer.t0_ns) / 1e9
 
@@ -114,7 +116,7 @@ class PlantNode:
                 break
             arrived, msg = item
             if probe.decode(msg, arrived) is not None and msg.arbitration_id == heartbeat_id:
-                self._check_identity(probe.last.get("ECU_Heartbeat"))
+                self.identity.check(probe.last.get("ECU_Heartbeat"))
                 return
         raise PeerLost(f"no ECU_Heartbeat within {self.peer_timeout_s:g} s on "
                        f"{self.io.bus_description}: is ecu_node running on the same bus?")
@@ -131,8 +133,8 @@ class PlantNode:
                 **self.plant.measurements(),
                 "CommandTimeout": int(self.command_timeout),
                 "DbcMismatch": int(self.identity.mismatch),
-                "Overruns": min(self.timing.overruns, 65535),
-                "LatenessMax": min(self.timing.max_ns / 1e6, 25.5)})
+                # beyond the DBC's range the encoder saturates them, and counts it
+                "Overruns": self.timing.overruns, "LatenessMax": self.timing.max_ns / 1e6})
         if self.heartbeat_due.due(sim_ns):
             self.tx.send("PLANT_Heartbeat", {"DbcHash": self.io.dbc.hash32,
                                            "ProtocolVersion": PROTOCOL_VERSION})
@@ -146,7 +148,7 @@ class PlantNode:
                 break
             values = self.rx.decode(item[1], now_ns)
             if (values is not None and item[1].arbitration_id == self.command_id
-                    and values["Step"] == j % 256):
+                    and values["Step"] == j % self.step_modulo):
                 return values
         raise PeerLost(f"lockstep: no ECU_Command for step {j} within "
                        f"{self.peer_timeout_s:g} s (ECU stopped or frames lost)")
@@ -161,41 +163,36 @@ class PlantNode:
             self.rx.decode(msg, now_ns)
 
     def _current_command(self, now_ns: int) -> dict[str, float]:
-        return self._guarded(self.rx.last.get("ECU_Command"), now_ns, PLANT_DT)
+        return self._guarded(self.rx.last.get("ECU_Command"), now_ns, self.loop.plant_dt)
 
     def _guarded(self, command: dict[str, float] | None, now_ns: int,
                  dt_s: float) -> dict[str, float]:
         """What to actuate: the safety guard on the latest command and the DBC identity."""
-        self._check_identity(self.rx.last.get("ECU_Heartbeat"))
+        self.identity.check(self.rx.last.get("ECU_Heartbeat"))
         state = self.rx.states["ECU_Command"]
         out = self.guard.step(command, state.valid(now_ns), state.last_good_ns, now_ns, dt_s,
                               refuse=self.identity.mismatch)
         self.command_timeout = self.guard.timeout_flag
         return out
 
-    def _check_identity(self, heartbeat: dict[str, float] | None) -> None:
-        line = self.identity.check(heartbeat)
-        if line is not None:
-            print(line, flush=True)
-
     # -- the model ----------------------------------------------------------------------
     def _step(self, command: dict[str, float]) -> None:
-        self.plant.step(command, PLANT_DT, slope=self.slope)
+        self.plant.step(command, self.loop.plant_dt, slope=self.slope)
         self.steps_done += 1
         t = self.plant.t
         measurements = self.plant.measurements()
-        self.trace.record(t, target_speed_kmh(self.cycle, t), measurements, command)
-        if self.steps_done % PROGRESS_STEPS == 0:  # one line per simulated second
-            print(f"plant: t={t:.0f} s v={measurements['VehicleSpeed']:.1f} km/h "
-                  f"clutch={int(measurements['ClutchState'])} overruns={self.timing.overruns}",
-                  flush=True)
+        self.trace.record(t, self.cycle.speed_kmh(t), measurements, command)
+        if self.steps_done % self.progress_steps == 0:
+            log.info("t=%.0f s v=%.1f km/h clutch=%d overruns=%d", t,
+                     measurements["VehicleSpeed"], measurements["ClutchState"],
+                     self.timing.overruns)
 
     def summary(self, clock: str, case: str) -> dict[str, Any]:
         """Metrics, timing and bus counters of the run so far (JSON-friendly)."""
         arrays = self.trace.arrays()
         result: dict[str, Any] = {"node": "plant", "clock": clock, "case": case,
                                   "plant_steps": self.steps_done,
-                                  "simulated_s": self.steps_done * PLANT_DT,
+                                  "simulated_s": self.steps_done * self.loop.plant_dt,
                                   "wall_s": self.wall_s}
         if len(self.trace) > 1:
             result["metrics"] = metrics.compute(arrays)

@@ -9,8 +9,11 @@
 - SAFE: older than that, or the DBC identity check failed (refuse at once, no hold): engine and
   motor torque ramp to zero at `ramp_nm_per_s`, the clutch is opened (clamp force 0 at once; the
   plant's actuator lag still applies), no starter, ignition kept as last commanded so a running
-  engine idles down instead of stalling under load.
-- NONE: no valid command ever (start-up): zero torque, clutch open.
+  engine idles down instead of stalling under load, DriveMode SAFE.
+- NONE: no valid command ever (start-up): the safe command itself (zero torque, clutch open).
+
+The safe command (every ECU_Command signal at zero but DriveMode, which is the DBC's SAFE) is
+built by the node from the DBC (`hevhil.nodes.safe_command`).
 
 CommandTimeout (PLANT_Status) is set in HOLD, SAFE and NONE. When valid commands return the
 guard goes back to NORMAL at once: the ECU re-synchronises and its commands start from its own
@@ -24,11 +27,8 @@ import enum
 from collections.abc import Mapping
 
 DEFAULT_RAMP_NM_PER_S = 2000.0  # 2 Nm per 1 ms step: 850 Nm to zero in 0.43 s
-TORQUES = ("EngineTorqueReq", "MotorTorqueReq")
-SAFE_MODE = 6  # DBC DriveModeTable "SAFE"
-SAFE_COMMAND: dict[str, float] = {"EngineTorqueReq": 0.0, "MotorTorqueReq": 0.0,
-                                  "ClutchForceReq": 0.0, "StarterReq": 0, "IgnitionReq": 0,
-                                  "DriveMode": SAFE_MODE}
+TORQUES = ("EngineTorqueReq", "MotorTorqueReq")  # ramped down, not cut
+KEPT = ("IgnitionReq",)  # as last commanded: a running engine idles down instead of stalling
 
 
 class GuardState(enum.Enum):
@@ -41,18 +41,20 @@ class GuardState(enum.Enum):
 class CommandGuard:
     """Chooses the command the plant actuates; `state`, `timeout_flag` and counters for status."""
 
-    def __init__(self, hold_ns: int, ramp_nm_per_s: float = DEFAULT_RAMP_NM_PER_S) -> None:
+    def __init__(self, hold_ns: int, safe: Mapping[str, float],
+                 ramp_nm_per_s: float = DEFAULT_RAMP_NM_PER_S) -> None:
         if hold_ns <= 0 or ramp_nm_per_s <= 0:
             raise ValueError(f"hold_ns and ramp_nm_per_s must be positive, got "
                              f"{hold_ns!r}, {ramp_nm_per_s!r}")
         self.hold_ns = hold_ns
+        self.safe = dict(safe)
         self.ramp_nm_per_s = ramp_nm_per_s
         self.state = GuardState.NONE
         self.latencies_ns: list[int] = []  # last valid frame -> SAFE, per entry
         self.resumed = 0
         self.safe_ns = 0  # time spent in SAFE
         self._held: dict[str, float] | None = None
-        self._out: dict[str, float] = dict(SAFE_COMMAND)
+        self._out: dict[str, float] = dict(self.safe)
         self._last_now: int | None = None
 
     @property
@@ -73,7 +75,7 @@ class CommandGuard:
             self._out = dict(command)
         elif self._held is None and not refuse:
             self._enter(GuardState.NONE, age)
-            self._out = dict(SAFE_COMMAND)
+            self._out = dict(self.safe)
         elif not refuse and age is not None and age < self.hold_ns:
             self._enter(GuardState.HOLD, age)
             self._out = dict(self._held)
@@ -105,6 +107,7 @@ class CommandGuard:
         for name in TORQUES:
             value = float(out.get(name, 0.0))
             out[name] = max(0.0, value - step) if value > 0 else min(0.0, value + step)
-        out.update(ClutchForceReq=0.0, StarterReq=0, DriveMode=SAFE_MODE)
-        out.setdefault("IgnitionReq", 0)
+        out.update({k: v for k, v in self.safe.items() if k not in TORQUES and k not in KEPT})
+        for name in KEPT:
+            out.setdefault(name, self.safe[name])
         return out

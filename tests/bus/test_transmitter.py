@@ -5,6 +5,7 @@ from __future__ import annotations
 import can
 import pytest
 
+from hevhil import console
 from hevhil.config import load_config
 from hevhil.dbc import load_dbc
 from hevhil.inbox import BusReader
@@ -31,6 +32,7 @@ class FlakyBus(can.BusABC):
 
 def test_an_outage_is_one_line_then_one_line_when_sends_succeed(
         capsys: pytest.CaptureFixture[str]) -> None:
+    console.setup("plant")  # as the plant node's main does
     bus = FlakyBus()
     started = Started(load_dbc(default_dbc_path()), load_config(default_config_dir()), bus,
                       "flaky", BusReader(bus))
@@ -42,7 +44,7 @@ def test_an_outage_is_one_line_then_one_line_when_sends_succeed(
         tx.send("PLANT_Heartbeat", heartbeat)
     bus.down = False
     tx.send("PLANT_Heartbeat", heartbeat)
-    lines = capsys.readouterr().out.splitlines()
+    lines = capsys.readouterr().err.splitlines()
     assert lines == ["plant: cannot send PLANT_Heartbeat: Failed to transmit: [Errno 100] "
                      "Network is down (counting until sends succeed)",
                      "plant: sending again after 3 lost frames"]
@@ -59,6 +61,7 @@ def test_the_os_error_under_python_cans_message_is_named_and_outages_stop_being_
                     105, "No buffer space available")
             self.frames.append(msg)
 
+    console.setup("ecu")
     bus = UdpLikeBus()
     started = Started(load_dbc(default_dbc_path()), load_config(default_config_dir()), bus,
                       "flaky", BusReader(bus))
@@ -69,7 +72,7 @@ def test_the_os_error_under_python_cans_message_is_named_and_outages_stop_being_
         tx.send("ECU_Heartbeat", heartbeat)
         bus.down = False
         tx.send("ECU_Heartbeat", heartbeat)
-    lines = capsys.readouterr().out.splitlines()
+    lines = capsys.readouterr().err.splitlines()
     assert lines[0] == ("ecu: cannot send ECU_Heartbeat: failed to send via socket ([Errno 105] "
                         "No buffer space available) (counting until sends succeed)")
     assert len(lines) == 2 * 5 + 1 and lines[-1] == "ecu: further send outages are only counted"

@@ -12,18 +12,19 @@ import shutil
 from pathlib import Path
 
 import pytest
-from procs import ROOT, Proc, bus_args, node, read
+from procs import ROOT, bus_args, node, proc, read
 
 from hevhil.bus import free_udp_port
 from hevhil.dbc import load_dbc
 from hevhil.recording import read_log
+from hevhil.supervisor import Child
 
 START_S = 60
 ECU_COMMAND, PLANT_SPEEDS = 0xA0, 0xB1
 CYCLE_S = 0.002
 
 
-def bench(tmp_path: Path, port: int, duration: str, *extra: str) -> tuple[Proc, Proc]:
+def bench(tmp_path: Path, port: int, duration: str, *extra: str) -> tuple[Child, Child]:
     ecu = node("ecu_node", port, tmp_path / "ecu.json", "--duration", duration,
                "--log", str(tmp_path / "ecu.log"), *extra)
     plant = node("plant_node", port, tmp_path / "plant.json", "--duration", duration,
@@ -31,9 +32,9 @@ def bench(tmp_path: Path, port: int, duration: str, *extra: str) -> tuple[Proc, 
     return ecu, plant
 
 
-def injector(tmp_path: Path, port: int, plan: str, *extra: str) -> tuple[Proc, Path]:
+def injector(tmp_path: Path, port: int, plan: str, *extra: str) -> tuple[Child, Path]:
     out = tmp_path / f"{plan}.json"
-    return Proc("hevhil.cli", "inject", *bus_args(port), "--plan", str(ROOT / "faults" / plan),
+    return proc("hevhil.cli", "inject", *bus_args(port), "--plan", str(ROOT / "faults" / plan),
                 "--summary", str(out), *extra), out
 
 
@@ -43,13 +44,13 @@ def inject(tmp_path: Path, port: int, plan: str) -> dict:
     return read(out)
 
 
-def finish(*procs: Proc) -> None:
+def finish(*children: Child) -> None:
     try:
-        for proc in procs:
-            assert proc.finish(120) == 0, proc.seen[-8:]
+        for child in children:
+            assert child.wait(120) == 0, child.lines[-8:]
     finally:
-        for proc in procs:
-            proc.stop()
+        for child in children:
+            child.kill()
 
 
 def rate(log: Path, frame_id: int, start: float, end: float) -> float:
@@ -60,14 +61,17 @@ def rate(log: Path, frame_id: int, start: float, end: float) -> float:
 
 
 def accounted(sent: int, counts: dict) -> None:
-    """Every frame the sender sent is either used or visible as a loss in the counters."""
+    """Every frame the sender sent and the receiver did not use shows in its counters: a gap
+    of up to 2 frames is counted frame by frame (frames_lost), a longer one as one
+    WRONGSEQUENCE, which hides 3 or more lost frames and is itself not used."""
     used = sum(counts.get(k, 0) for k in ("initial", "ok", "lost"))
-    missing = sent - used
-    assert missing >= 0
-    if missing:
-        gaps = counts.get("frames_lost", 0) + counts.get("timeout", 0) + counts.get(
-            "wrong_sequence", 0) + counts.get("repeated", 0) + counts.get("crc", 0)
-        assert gaps > 0, f"{missing} frames missing and no counter shows it: {counts}"
+    missing, lost = sent - used, counts.get("frames_lost", 0)
+    jumps = counts.get("wrong_sequence", 0)
+    assert missing >= 0, counts
+    if not jumps and not counts.get("timeout", 0):
+        assert missing == lost, f"{missing} frames missing, {lost} counted: {counts}"
+    else:
+        assert missing >= lost + 4 * jumps, f"{missing} frames missing: {counts}"
 
 
 @pytest.mark.slow
@@ -146,15 +150,15 @@ def test_a_dbc_mismatch_refuses_to_actuate_on_both_nodes(tmp_path: Path) -> None
     with other.open("a", encoding="utf-8") as text:
         text.write('\nCM_ BU_ ECU "edited: same layout, another file";\n')
     port = free_udp_port()
-    ecu = Proc("ecu_node", *bus_args(port), "--clock", "lockstep", "--duration", "1",
+    ecu = proc("ecu_node", *bus_args(port), "--clock", "lockstep", "--duration", "1",
                "--dbc", str(other), "--summary", str(tmp_path / "ecu.json"))
-    plant = Proc("plant_node", *bus_args(port), "--clock", "lockstep", "--duration", "1",
+    plant = proc("plant_node", *bus_args(port), "--clock", "lockstep", "--duration", "1",
                  "--summary", str(tmp_path / "plant.json"))
     finish(plant, ecu)
     plant_sum, ecu_sum = read(tmp_path / "plant.json"), read(tmp_path / "ecu.json")
-    said = [line for line in plant.seen if "DBC mismatch" in line]
+    said = [line for line in plant.lines if "DBC mismatch" in line]
     assert len(said) == 1 and "refusing to actuate" in said[0]
-    assert any("DBC mismatch" in line for line in ecu.seen)
+    assert any("DBC mismatch" in line for line in ecu.lines)
     assert plant_sum["safety"]["dbc_identity"]["mismatch"] is True
     assert ecu_sum["safety"]["dbc_mismatch"] is True
     assert plant_sum["safety"]["state"] == "safe"

@@ -13,10 +13,11 @@ import signal
 from pathlib import Path
 
 import pytest
-from procs import Proc, node, read
+from procs import node, read
 
 from hevhil.bus import free_udp_port
 from hevhil.recording import read_log
+from hevhil.supervisor import Child
 
 T_MS = 2.0  # ECU_Command cycle time
 PLANT_TICK_MS = 1.0
@@ -24,15 +25,15 @@ START_S = 60  # generous start-up bound on a loaded machine
 pytestmark = pytest.mark.slow
 
 
-def kill_9(proc: Proc) -> None:
-    os.kill(proc.popen.pid, signal.SIGKILL)
-    assert proc.finish(10) == -signal.SIGKILL
+def kill_9(proc: Child) -> None:
+    os.kill(proc.pid, signal.SIGKILL)
+    assert proc.wait(10) == -signal.SIGKILL
 
 
-def stop_all(*procs: Proc | None) -> None:
+def stop_all(*procs: Child | None) -> None:
     for proc in procs:
         if proc is not None:
-            proc.stop()
+            proc.kill()
 
 
 def test_ecu_killed_plant_goes_safe_in_3_cycles_and_a_rejoined_ecu_completes_the_run(
@@ -48,8 +49,8 @@ def test_ecu_killed_plant_goes_safe_in_3_cycles_and_a_rejoined_ecu_completes_the
         plant.wait_for("plant: t=5 s", 30)  # the plant runs on without its ECU
         second = node("ecu_node", port, tmp_path / "ecu2.json", "--duration", "12", "--rejoin")
         second.wait_for("step count synchronised from the heartbeat phase", 30)
-        assert plant.finish(60) == 0, plant.seen[-5:]
-        assert second.finish(30) == 0, second.seen[-5:]
+        assert plant.wait(60) == 0, plant.lines[-5:]
+        assert second.wait(30) == 0, second.lines[-5:]
     finally:
         stop_all(plant, ecu, second)
     summary = read(tmp_path / "plant.json")
@@ -75,8 +76,8 @@ def test_plant_killed_ecu_goes_safe_and_follows_a_restarted_plant(tmp_path: Path
         plant.wait_for("plant: t=2 s", START_S)
         kill_9(plant)
         second = node("plant_node", port, tmp_path / "plant2.json", "--duration", "6")
-        assert second.finish(90) == 0, second.seen[-5:]
-        assert ecu.finish(30) == 0, ecu.seen[-5:]
+        assert second.wait(90) == 0, second.lines[-5:]
+        assert ecu.wait(30) == 0, ecu.lines[-5:]
     finally:
         stop_all(ecu, plant, second)
     safety = read(tmp_path / "ecu.json")["safety"]

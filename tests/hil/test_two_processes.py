@@ -1,27 +1,24 @@
 """The HIL over CAN: plant and ECU as two real processes on udp_multicast, each test on a port
-of its own (issue 3: lockstep equals in-process, a short real-time run, a killed node)."""
+of its own: lockstep equals in-process, a short real-time run, a killed node."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
-import queue
 import signal
-import subprocess
-import sys
-import threading
-import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from hevhil import runner
 from hevhil.bus import free_udp_port
+from hevhil.cli import main as hevhil_main
 from hevhil.config import load_config
 from hevhil.paths import default_config_dir
 from hevhil.simulate import simulate
+from hevhil.supervisor import Child, module_argv
 
 ROOT = Path(__file__).resolve().parents[2]
 FLOAT_NOISE = 1e-9
@@ -29,18 +26,12 @@ METRICS = ("friction_loss_kj", "max_jerk", "max_velocity_error_pct", "slip_start
            "slip_end_s")
 
 
-def run_args(*argv: str) -> argparse.Namespace:
-    parser = argparse.ArgumentParser()
-    runner.add_run_arguments(parser)
-    return parser.parse_args(["-i", "udp_multicast", "--bus-kwargs", f"port={free_udp_port()}",
-                              *argv])
-
-
 def run_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict:
-    status = runner.run(run_args(*argv, "--json"))
-    out = capsys.readouterr().out
-    assert status == 0, out
-    return json.loads(out)
+    status = hevhil_main(["run", "-i", "udp_multicast", "--bus-kwargs",
+                          f"port={free_udp_port()}", *argv, "--json"])
+    out = capsys.readouterr()
+    assert status == 0, out.err[-2000:]
+    return json.loads(out.out)
 
 
 def assert_same(ours: float | None, theirs: float) -> None:
@@ -91,25 +82,6 @@ def test_short_realtime_run_tracks_the_speed_and_reports_timing(capsys) -> None:
     assert tracking["max_speed_error_kmh"] < 0.5 * tracking["final_target_kmh"]
 
 
-def _lines(stream) -> tuple[queue.Queue, threading.Thread]:
-    lines: queue.Queue = queue.Queue()
-    reader = threading.Thread(target=lambda: [lines.put(line) for line in stream], daemon=True)
-    reader.start()
-    return lines, reader
-
-
-def _wait_for(lines: queue.Queue, text: str, timeout_s: float) -> list[str]:
-    seen, deadline = [], time.monotonic() + timeout_s
-    while (remaining := deadline - time.monotonic()) > 0:
-        try:
-            seen.append(lines.get(timeout=remaining))
-        except queue.Empty:
-            break
-        if text in seen[-1]:
-            return seen
-    raise AssertionError(f"no {text!r} within {timeout_s} s; saw {seen[-5:]}")
-
-
 def _children(pid: int) -> dict[str, int]:
     """Module name -> pid of the node processes whose parent is `pid` (from /proc)."""
     found = {}
@@ -135,43 +107,34 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.fixture()
-def long_run():
+def long_run() -> Iterator[Child]:
     """`hevhil run` of a long lockstep scenario as a real process, killed at teardown."""
     port = free_udp_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "hevhil.cli", "run", "--clock", "lockstep", "--duration", "600",
-         "-i", "udp_multicast", "--bus-kwargs", f"port={port}"],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines, reader = _lines(proc.stderr)
+    proc = Child("hevhil run", module_argv(
+        "hevhil.cli", "run", "--clock", "lockstep", "--duration", "600", "-i", "udp_multicast",
+        "--bus-kwargs", f"port={port}"), cwd=ROOT)
     try:
-        _wait_for(lines, "plant: t=1 s", timeout_s=60)
-        yield proc, lines
+        proc.wait_for("plant: t=1 s", timeout_s=60)
+        yield proc
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait()
-        reader.join(5)  # EOF once the runner and its children are gone
-        proc.stdout.close()
-        proc.stderr.close()
+        proc.kill()  # its nodes go with it: the test checks they did
 
 
 @pytest.mark.parametrize("victim", ["ecu_node", "plant_node"])
-def test_killing_one_node_fails_the_run_within_seconds(long_run, victim: str) -> None:
-    proc, lines = long_run
-    nodes = _children(proc.pid)
+def test_killing_one_node_fails_the_run_within_seconds(long_run: Child, victim: str) -> None:
+    nodes = _children(long_run.pid)
     assert set(nodes) == {"ecu_node", "plant_node"}
     os.kill(nodes[victim], signal.SIGKILL)
-    _wait_for(lines, f"{victim} was killed by SIGKILL", timeout_s=5)
-    assert proc.wait(timeout=10) == 1
+    long_run.wait_for(f"{victim} was killed by SIGKILL", timeout_s=5)
+    assert long_run.wait(10) == 1
     assert not any(_alive(pid) for pid in nodes.values())
 
 
-def test_sigterm_stops_both_nodes_with_no_orphan(long_run) -> None:
-    proc, lines = long_run
-    nodes = _children(proc.pid)
-    proc.send_signal(signal.SIGTERM)
-    _wait_for(lines, "stopping both nodes", timeout_s=5)
-    assert proc.wait(timeout=10) != 0
+def test_sigterm_stops_both_nodes_with_no_orphan(long_run: Child) -> None:
+    nodes = _children(long_run.pid)
+    long_run.signal(signal.SIGTERM)
+    long_run.wait_for("stopping both nodes", timeout_s=5)
+    assert long_run.wait(10) != 0
     assert not any(_alive(pid) for pid in nodes.values())
 
 
@@ -184,7 +147,7 @@ def test_a_node_with_a_missing_dbc_says_so_in_one_line(tmp_path, capsys) -> None
 
 
 def test_the_human_summary_names_a_safe_state_only_when_one_was_entered() -> None:
-    timing = {"steps": 10, "lateness_p50_us": None, "steps_per_s": 100.0}
+    timing = {"steps": 10, "lateness_p50_us": None, "steps_per_s": 100.0, "period_us": 2000.0}
     result = {"case": "III", "clock": "lockstep", "plant_timing": timing, "ecu_timing": timing,
               "plant_safety": {"safe_entries": 2}, "ecu_safety": {"safe_entries": 0}}
     text = runner.render(result)

@@ -7,16 +7,18 @@ into `can.Message` objects. Every wait is bounded; nothing sleeps.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import shutil
 import subprocess
-import threading
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import can
 import pytest
+
+from hevhil.supervisor import Child
 
 VCAN_CHANNEL = "vcan0"
 # af_can lists each receiving socket's filters here, one file per kind of filter.
@@ -81,15 +83,16 @@ def _listeners(channel: str) -> int:
 
 
 class Candump:
-    """`candump -L <channel> [filters]` in the background; use as a context manager.
+    """`candump -L <channel> [filters]` in the background (a `hevhil.supervisor.Child`); use as
+    a context manager.
 
     `log_format=False` keeps candump's default line layout instead of -L; `options` are extra
     candump flags (e.g. `-D`: keep running while the interface is down).
 
     `start()` returns only once the kernel lists candump's socket as a receiver, so no frame sent
-    afterwards can be missed. A reader thread collects the output; `wait_for(n)` blocks (bounded)
-    until n frames have arrived. Waiting on the receiver count assumes no other socket on the
-    channel is opened or closed during start(), which holds within one test.
+    afterwards can be missed. `wait_for(n)` blocks (bounded) until n frames have arrived.
+    Waiting on the receiver count assumes no other socket on the channel is opened or closed
+    during start(), which holds within one test.
     """
 
     def __init__(self, channel: str = VCAN_CHANNEL, filters: Iterable[str] = (), *,
@@ -98,81 +101,50 @@ class Candump:
         filters = list(filters)
         self.args = ["candump", *options, *(["-L"] if log_format else []),
                      ",".join([channel, *filters]) if filters else channel]
-        self.lines: list[str] = []
-        self._changed = threading.Condition()
-        self._proc: subprocess.Popen[str] | None = None
-        self._reader: threading.Thread | None = None
+        self._child: Child | None = None
+
+    @property
+    def lines(self) -> list[str]:
+        return [] if self._child is None else self._child.lines
 
     def start(self, timeout: float = 10.0) -> Candump:
         before = _listeners(self.channel)
         # stdbuf: candump writes to a pipe, which libc would otherwise buffer in 4 KiB blocks.
-        self._proc = subprocess.Popen(
-            ["stdbuf", "-oL", *self.args],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            stdin=subprocess.DEVNULL,
-            text=True,
-        )
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
+        self._child = child = Child("candump", ["stdbuf", "-oL", *self.args])
         deadline = time.monotonic() + timeout
         while _listeners(self.channel) <= before:
-            if self._proc.poll() is not None:
-                raise RuntimeError(f"{' '.join(self.args)} exited: {self._stderr()}")
+            if child.poll() is not None:
+                raise RuntimeError(f"{' '.join(self.args)} exited: {child.tail(5)}")
             if time.monotonic() > deadline:
                 self.stop()
                 raise TimeoutError(f"{' '.join(self.args)} not listening after {timeout} s")
-            with self._changed:  # poll the kernel's list every 10 ms, woken early by output
-                self._changed.wait(0.01)
+            with contextlib.suppress(TimeoutError):  # poll the kernel's list every 10 ms
+                child.wait_until(lambda lines: child.poll() is not None, 0.01, "exit")
         return self
-
-    def _read(self) -> None:
-        assert self._proc is not None and self._proc.stdout is not None
-        for line in self._proc.stdout:
-            with self._changed:
-                self.lines.append(line.rstrip("\n"))
-                self._changed.notify_all()
-
-    def _stderr(self) -> str:
-        assert self._proc is not None and self._proc.stderr is not None
-        return self._proc.stderr.read().strip()
 
     @property
     def frames(self) -> list[can.Message]:
         """Everything captured so far, parsed."""
-        with self._changed:
-            return parse_candump_log(self.lines)
+        return parse_candump_log(list(self.lines))
 
     def wait_for(self, count: int, timeout: float = 10.0) -> list[can.Message]:
         """Block until at least `count` frames were captured; raise TimeoutError after `timeout`."""
-        with self._changed:
-            if not self._changed.wait_for(lambda: len(self.lines) >= count, timeout):
-                raise TimeoutError(
-                    f"candump captured {len(self.lines)} of {count} frames in {timeout} s"
-                )
-            return parse_candump_log(self.lines)
+        assert self._child is not None
+        lines = self._child.wait_until(lambda seen: len(seen) >= count, timeout,
+                                       f"{count} frames")
+        return parse_candump_log(lines)
 
     def wait_until(self, predicate: Callable[[list[str]], bool], timeout: float,
                    what: str) -> list[str]:
         """Block until `predicate(lines)` holds (checked on every new line); TimeoutError naming
         `what` after `timeout`. It sees the whole list each time (it may keep a cursor)."""
-        with self._changed:
-            if not self._changed.wait_for(lambda: predicate(self.lines), timeout):
-                raise TimeoutError(f"{what}: not seen in {timeout} s ({len(self.lines)} lines "
-                                   f"captured, last: {self.lines[-3:]})")
-            return list(self.lines)
+        assert self._child is not None
+        return self._child.wait_until(predicate, timeout, what)
 
     def stop(self, timeout: float = 10.0) -> list[str]:
         """Stop candump and return every line it printed."""
-        if self._proc is not None and self._proc.poll() is None:
-            self._proc.terminate()
-            self._proc.wait(timeout)
-        if self._reader is not None:
-            self._reader.join(timeout)
-        if self._proc is not None:
-            for pipe in (self._proc.stdout, self._proc.stderr):
-                if pipe is not None:
-                    pipe.close()
+        if self._child is not None:
+            self._child.stop(grace_s=timeout)
         return list(self.lines)
 
     def __enter__(self) -> Candump:

@@ -6,12 +6,13 @@ while it runs, and `hevhil dump` against candump. A second, realtime run takes v
 up again mid-run. Lockstep is the clock for every equality here: the VM is emulated (TCG), so
 nothing below asserts timing.
 
-The nodes run the same `main()` as `python -m plant_node` / `python -m ecu_node`, with the
-argv `hevhil run` gives them (`hevhil.runner.node_arguments`), in processes forked from this
-one: a fresh interpreter in the guest spends about two minutes importing cantools from the
-slow 9p root filesystem, a fork none. `hevhil dump` and `cantools decode` run the same way
-(their own CLI entry points). The in-process reference (`hevhil.simulate.simulate`, what
-`hevhil simulate --json` prints) runs in a forked process of its own, alongside the nodes.
+The nodes run the same `main()` as `python -m plant_node` / `python -m ecu_node`, with the argv
+`hevhil run` gives them (`hevhil.runner.forwarded`), in processes forked from this one
+(`hevhil.supervisor.Child` with a target): a fresh interpreter in the guest spends about two
+minutes importing cantools from the slow 9p root filesystem, a fork none. `hevhil dump` and
+`cantools decode` run the same way (their own CLI entry points). The in-process reference
+(`hevhil.simulate.simulate`, what `hevhil simulate --json` prints) runs in a forked process of
+its own, alongside the nodes.
 
 HEVHIL_VCAN_SCENARIO_S sets the lockstep run's length (default 4 s; "full": the scenario's
 30 s, which the emulated guest takes too long for); the reference runs for the same duration
@@ -22,16 +23,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
 import os
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import can
 import pytest
@@ -45,19 +44,20 @@ from canutils import (
 )
 
 from hevhil import bus as hbus
+from hevhil.cli import build_parser
 from hevhil.codec import Encoder
 from hevhil.config import load_config
-from hevhil.dbc import Dbc, load_dbc
+from hevhil.dbc import COUNTER, CRC, STEP, Dbc, load_dbc
 from hevhil.link import Link
-from hevhil.nodes import CONTROL_PERIOD_NS, jsonable
+from hevhil.nodes import LoopTiming, jsonable
 from hevhil.paths import default_config_dir
-from hevhil.runner import add_run_arguments, combine, node_arguments, private_port
+from hevhil.runner import combine, forwarded, private_port
+from hevhil.supervisor import Child
 
 pytestmark = [pytest.mark.vcan, requires_vcan, pytest.mark.timeout(1500)]
 
 REPO = Path(__file__).resolve().parents[2]
 DBC_PATH = REPO / "dbc" / "hev_powertrain.dbc"
-FORK = multiprocessing.get_context("fork")
 WAIT_S = 900.0  # bound on any wait in the guest: a lost frame or a hung node must still fail
 # Scenario seconds of the lockstep run: 4 by default ("full": the scenario's whole duration_s).
 # The guest runs a lockstep step much slower than the host (see the module docstring).
@@ -72,101 +72,7 @@ CONTROL_FRAMES = ("PLANT_Torques", "PLANT_Speeds", "ECU_Command")
 SETTINGS = {"plant_node": "plant", "ecu_node": "ecu"}
 
 
-# -- processes forked from this one --------------------------------------------------------------
-class Lines:
-    """A text stream read line by line by a thread; `wait_until` blocks (bounded) on them."""
-
-    def __init__(self, stream: TextIO) -> None:
-        self.lines: list[str] = []
-        self.closed = False
-        self._changed = threading.Condition()
-        self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
-        self._thread.start()
-
-    def _read(self, stream: TextIO) -> None:
-        try:
-            for line in stream:
-                with self._changed:
-                    self.lines.append(line.rstrip("\n"))
-                    self._changed.notify_all()
-        finally:
-            stream.close()
-            with self._changed:
-                self.closed = True
-                self._changed.notify_all()
-
-    def wait_until(self, predicate: Callable[[list[str]], bool], timeout: float,
-                   what: str) -> list[str]:
-        held = False
-
-        def check() -> bool:  # the predicate once per wake-up: it may keep a cursor
-            nonlocal held
-            held = predicate(self.lines)
-            return held or self.closed
-
-        with self._changed:
-            self._changed.wait_for(check, timeout)
-            if not held:
-                state = "output ended" if self.closed else f"not within {timeout} s"
-                raise TimeoutError(f"{what}: {state}; last lines: {self.lines[-5:]}")
-            return list(self.lines)
-
-    def join(self, timeout: float) -> list[str]:
-        self._thread.join(timeout)
-        with self._changed:
-            return list(self.lines)
-
-
-def _child(target: Callable[..., int | None], args: tuple, out_fd: int,
-           stdin_path: Path | None) -> None:
-    """In the fork: stdout and stderr to the pipe, stdin from a file, then the entry point."""
-    os.dup2(out_fd, 1)
-    os.dup2(out_fd, 2)
-    os.close(out_fd)
-    sys.stdout = open(1, "w", buffering=1, encoding="utf-8", closefd=False)  # noqa: SIM115
-    sys.stderr = open(2, "w", buffering=1, encoding="utf-8", closefd=False)  # noqa: SIM115
-    if stdin_path is not None:
-        fd = os.open(stdin_path, os.O_RDONLY)
-        os.dup2(fd, 0)
-        os.close(fd)
-        sys.stdin = open(0, encoding="utf-8", closefd=False)  # noqa: SIM115
-    sys.exit(target(*args) or 0)
-
-
-class Forked:
-    """`target(*args)` in a forked process; its output collected in `output`."""
-
-    def __init__(self, name: str, target: Callable[..., int | None], *args: Any,
-                 stdin_path: Path | None = None) -> None:
-        self.name = name
-        read_fd, write_fd = os.pipe()
-        self.proc = FORK.Process(target=_child, args=(target, args, write_fd, stdin_path),
-                                 name=name, daemon=True)  # never outlives the test process
-        self.proc.start()
-        os.close(write_fd)
-        self.output = Lines(os.fdopen(read_fd, encoding="utf-8", errors="replace"))
-
-    def wait(self, timeout: float = WAIT_S) -> int:
-        """Its exit status; TimeoutError if it is still running after `timeout`."""
-        self.proc.join(timeout)
-        if self.proc.exitcode is None:
-            raise TimeoutError(f"{self.name} still running after {timeout} s; "
-                               f"last lines: {self.output.lines[-5:]}")
-        self.output.join(10.0)
-        return self.proc.exitcode
-
-    def stop(self) -> None:
-        if self.proc.is_alive():
-            self.proc.terminate()
-            self.proc.join(10.0)
-        if self.proc.is_alive():
-            self.proc.kill()
-            self.proc.join(10.0)
-
-    def tail(self, n: int = 15) -> str:
-        return "\n".join(self.output.lines[-n:])
-
-
+# -- entry points run in processes forked from this one ---------------------------------------
 def _plant_main(argv: list[str]) -> int:
     from plant_node.__main__ import main
 
@@ -240,15 +146,20 @@ class RecordingLink(Link):
 
 # -- helpers -------------------------------------------------------------------------------------
 def _run_args(argv: list[str]) -> argparse.Namespace:
-    """`hevhil run`'s own flags, parsed as `hevhil run` parses them."""
-    parser = argparse.ArgumentParser(prog="hevhil run")
-    add_run_arguments(parser)
-    return parser.parse_args(argv)
+    """`hevhil run`'s flags, parsed as `hevhil run` parses them."""
+    return build_parser().parse_args(["run", *argv])
 
 
-def _node_argv(args: argparse.Namespace, node: str, folder: Path) -> list[str]:
-    """What `hevhil run` passes to `node`, with its summary file in `folder`."""
-    return [*node_arguments(args, private_port(args)), "--summary", str(folder / f"{node}.json")]
+def _node_argv(argv: list[str], node: str, folder: Path) -> list[str]:
+    """What `hevhil run` passes to `node` for the run flags `argv`, with its summary file in
+    `folder`."""
+    port = private_port(_run_args(argv))
+    return [*forwarded(argv, port), "--summary", str(folder / f"{node}.json")]
+
+
+def _forked(name: str, target: Callable[..., int | None], *args: Any,
+            stdin_path: Path | None = None) -> Child:
+    return Child(name, target=target, args=args, stdin_path=stdin_path)
 
 
 def _line(test: Callable[[str], bool]) -> Callable[[list[str]], bool]:
@@ -335,48 +246,48 @@ class LockstepRun:
 def lockstep_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LockstepRun]:
     folder = tmp_path_factory.mktemp("lockstep")
     dbc = load_dbc(DBC_PATH)
-    full = float(load_config(default_config_dir()).scenario["duration_s"])
+    full = float(load_config(default_config_dir()).scenario.duration_s)
     duration = full if SCENARIO_S == "full" else float(SCENARIO_S)
-    n_control = round(duration / (CONTROL_PERIOD_NS / 1e9))
+    n_control = LoopTiming.from_dbc(dbc).control_steps(duration)
     inject_after = min(INJECT_AFTER_STEPS, (3 * n_control) // 4)
-    args = _run_args(["--interface", "socketcan", "--channel", VCAN_CHANNEL, "--clock",
-                      "lockstep", "--case", "III", "--duration", f"{duration:g}",
-                      "--peer-timeout", f"{PEER_TIMEOUT_S:g}"])
+    argv = ["--interface", "socketcan", "--channel", VCAN_CHANNEL, "--clock", "lockstep",
+            "--case", "III", "--duration", f"{duration:g}", "--peer-timeout",
+            f"{PEER_TIMEOUT_S:g}"]
     injected = _injected_frames(dbc)
     log = Candump(VCAN_CHANNEL)
     plain = Candump(VCAN_CHANNEL, log_format=False)
-    procs: dict[str, Forked] = {}
+    procs: dict[str, Child] = {}
     try:
         log.start()
         plain.start()
-        procs["dump"] = Forked("hevhil dump", _hevhil_main,
-                               ["dump", "--interface", "socketcan", "--channel", VCAN_CHANNEL])
-        procs["dump"].output.wait_until(  # printed once its socket is bound: it is listening
+        procs["dump"] = _forked("hevhil dump", _hevhil_main,
+                                ["dump", "--interface", "socketcan", "--channel", VCAN_CHANNEL])
+        procs["dump"].wait_until(  # said once its socket is bound: it is listening
             _line(lambda line: line.startswith("hevhil dump: socketcan vcan0")), WAIT_S,
             "hevhil dump listening")
-        procs["reference"] = Forked("reference", _reference, folder / "reference.json",
-                                    duration, min(DECODE_STEPS, inject_after - 100))
+        procs["reference"] = _forked("reference", _reference, folder / "reference.json",
+                                     duration, min(DECODE_STEPS, inject_after - 100))
         t0 = time.monotonic()
         for node in ("ecu_node", "plant_node"):  # the ECU first, as `hevhil run` starts them
             main = _ecu_main if node == "ecu_node" else _plant_main
-            procs[node] = Forked(node, main, _node_argv(args, node, folder))
+            procs[node] = _forked(node, main, _node_argv(argv, node, folder))
 
         speeds_id = dbc.message("PLANT_Speeds").frame_id
         steps = _frames_after(0, lambda m: _standard(m, speeds_id), count=inject_after)
-        log.wait_until(lambda lines: steps(lines) or procs["plant_node"].output.closed, WAIT_S,
+        log.wait_until(lambda lines: steps(lines) or procs["plant_node"].closed, WAIT_S,
                        f"{inject_after} PLANT_Speeds frames")
         for frame in injected:
             cansend(frame)
 
-        exit_codes = {node: procs[node].wait() for node in ("ecu_node", "plant_node")}
+        exit_codes = {node: procs[node].wait(WAIT_S) for node in ("ecu_node", "plant_node")}
         wall_s = time.monotonic() - t0
         cansend(MARKER)
         log.wait_until(_frames_after(0, lambda m: format_frame(m) == MARKER), WAIT_S,
                        "end marker in candump -L")
-        for what, lines in (("candump", plain), ("hevhil dump", procs["dump"].output)):
+        for lines in (plain, procs["dump"]):
             lines.wait_until(_line(lambda line: line.endswith(PLAIN_MARKER)), WAIT_S,
-                             f"end marker in {what}")
-        procs["reference"].wait()
+                             "end marker")
+        procs["reference"].wait(WAIT_S)
         summaries = {node: json.loads((folder / f"{node}.json").read_text())
                      for node in ("ecu_node", "plant_node")}
         reference = json.loads((folder / "reference.json").read_text())
@@ -385,7 +296,7 @@ def lockstep_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LockstepR
             outputs={name: proc.tail() for name, proc in procs.items()},
             summaries=summaries, result=combine("III", summaries),
             log=log.stop(), frames=parse_candump_log(log.lines), plain=plain.stop(),
-            dumped=[line for line in procs["dump"].output.lines if line.startswith("  ")],
+            dumped=[line for line in procs["dump"].lines if line.startswith("  ")],
             injected=injected, reference=reference, wall_s=wall_s)
     finally:
         for proc in procs.values():
@@ -410,7 +321,8 @@ def test_lockstep_case_iii_on_vcan0_equals_in_process(lockstep_run: LockstepRun,
     assert run.exit_codes == {"ecu_node": 0, "plant_node": 0}, run.outputs
     plant, ecu = run.summaries["plant_node"], run.summaries["ecu_node"]
     assert plant["error"] is None and ecu["error"] is None
-    assert plant["plant_steps"] == 2 * run.n_control
+    steps_per_control = LoopTiming.from_dbc(load_dbc(DBC_PATH)).steps_per_control
+    assert plant["plant_steps"] == steps_per_control * run.n_control
     assert ecu["control_steps"] == run.n_control
     assert plant["bus"]["sent"]["PLANT_Speeds"] == run.n_control
     assert ecu["bus"]["sent"]["ECU_Command"] == run.n_control
@@ -449,10 +361,10 @@ def test_candump_log_decodes_with_cantools_into_the_sent_signals(
     log_path = tmp_path / "candump.log"
     log_path.write_text("\n".join(prefix) + "\n")
 
-    decoder = Forked("cantools decode", _cantools_main,
-                     ["decode", "--single-line", str(DBC_PATH)], stdin_path=log_path)
-    assert decoder.wait() == 0, decoder.tail()
-    decoded = [line for line in decoder.output.lines if " :: " in line]
+    decoder = _forked("cantools decode", _cantools_main,
+                      ["decode", "--single-line", str(DBC_PATH)], stdin_path=log_path)
+    assert decoder.wait(WAIT_S) == 0, decoder.tail()
+    decoded = [line for line in decoder.lines if " :: " in line]
     assert len(decoded) == len(prefix), decoder.tail()
 
     by_name: dict[str, list[dict[str, str]]] = {}
@@ -465,9 +377,9 @@ def test_candump_log_decodes_with_cantools_into_the_sent_signals(
             (speeds, by_name["PLANT_Speeds"], lockstep_run.reference["seen_by_ecu"]),
             (command, by_name["ECU_Command"], lockstep_run.reference["seen_by_plant"])):
         for step, fields in enumerate(views):
-            assert int(fields["Step"]) == step % 256
+            assert int(fields[STEP]) == step % dbc.step_modulo
             for sig in message.signals:
-                if sig.name in ("CRC", "AliveCounter", "Step"):
+                if sig.name in (CRC, COUNTER, STEP):
                     continue
                 assert _same_value(fields[sig.name], seen[step][sig.name], sig), \
                     f"{message.name} step {step} {sig.name}: {fields[sig.name]} " \
@@ -521,7 +433,7 @@ def test_hevhil_run_without_bus_flags_resolves_socketcan_vcan0(
     assert config == {"interface": "socketcan", "channel": "vcan0"}
     assert hbus.describe(config) == "socketcan vcan0"
     assert private_port(args) is None  # no private multicast port: it is not multicast
-    argv = node_arguments(args, private_port(args))
+    argv = forwarded(["--clock", "lockstep"], private_port(args))
     assert not {"--interface", "--channel", "--bus-kwargs"} & set(argv)  # the nodes resolve it
 
 
@@ -535,9 +447,10 @@ def test_vcan0_down_mid_run_nodes_go_safe_and_resume(tmp_path: Path,
     db = dbc.db
     ids = {name: dbc.message(name).frame_id for name in ("ECU_Command", "ECU_Status",
                                                          "PLANT_Status")}
-    n_control = round(REALTIME_S / (CONTROL_PERIOD_NS / 1e9))
-    args = _run_args(["--clock", "realtime", "--case", "III", "--duration", f"{REALTIME_S:g}",
-                      "--peer-timeout", f"{PEER_TIMEOUT_S:g}"])
+    timing = LoopTiming.from_dbc(dbc)
+    n_control = timing.control_steps(REALTIME_S)
+    argv = ["--clock", "realtime", "--case", "III", "--duration", f"{REALTIME_S:g}",
+            "--peer-timeout", f"{PEER_TIMEOUT_S:g}"]
 
     def status(name: str, flag: str, value: int) -> Callable[[can.Message], bool]:
         def match(msg: can.Message) -> bool:
@@ -549,27 +462,27 @@ def test_vcan0_down_mid_run_nodes_go_safe_and_resume(tmp_path: Path,
         return sum(1 for line in lines if line.startswith("plant: t="))
 
     capture = Candump(VCAN_CHANNEL, options=["-D"])  # -D: candump outlives the link going down
-    procs: dict[str, Forked] = {}
+    procs: dict[str, Child] = {}
     try:
         capture.start()
         for node in ("ecu_node", "plant_node"):
             main = _ecu_main if node == "ecu_node" else _plant_main
-            procs[node] = Forked(node, main, _node_argv(args, node, tmp_path))
+            procs[node] = _forked(node, main, _node_argv(argv, node, tmp_path))
         plant = procs["plant_node"]
         capture.wait_until(_frames_after(0, lambda m: _standard(m, ids["ECU_Command"])), WAIT_S,
                            "ECU_Command before the link goes down")
-        plant.output.wait_until(lambda lines: progress(lines) >= 1, WAIT_S, "plant at t=1 s")
+        plant.wait_until(lambda lines: progress(lines) >= 1, WAIT_S, "plant at t=1 s")
         _ip_link("down")
-        down_at = progress(plant.output.lines)
-        plant.output.wait_until(lambda lines: progress(lines) >= down_at + 1, WAIT_S,
-                                "plant running on, link down")
+        down_at = progress(plant.lines)
+        plant.wait_until(lambda lines: progress(lines) >= down_at + 1, WAIT_S,
+                         "plant running on, link down")
         _ip_link("up")
         up_at = len(capture.lines)
         capture.wait_until(_frames_after(up_at, status("ECU_Status", "PlantDataInvalid", 0)),
                            WAIT_S, "ECU_Status with valid plant data after the link came up")
         capture.wait_until(_frames_after(up_at, status("PLANT_Status", "CommandTimeout", 0)),
                            WAIT_S, "PLANT_Status without CommandTimeout after the link came up")
-        exit_codes = {node: proc.wait() for node, proc in procs.items()}
+        exit_codes = {node: proc.wait(WAIT_S) for node, proc in procs.items()}
     finally:
         _ip_link("up")
         for proc in procs.values():
@@ -578,19 +491,19 @@ def test_vcan0_down_mid_run_nodes_go_safe_and_resume(tmp_path: Path,
     outputs = {node: proc.tail(40) for node, proc in procs.items()}
     assert exit_codes == {"ecu_node": 0, "plant_node": 0}, outputs
     for node, prefix in SETTINGS.items():  # resolved by the nodes themselves: socketcan vcan0
-        assert f"{prefix}: bus socketcan vcan0" in procs[node].output.lines, outputs[node]
+        assert f"{prefix}: bus socketcan vcan0" in procs[node].lines, outputs[node]
 
     plant_s = json.loads((tmp_path / "plant_node.json").read_text())
     ecu_s = json.loads((tmp_path / "ecu_node.json").read_text())
     assert plant_s["error"] is None and ecu_s["error"] is None
-    assert plant_s["plant_steps"] == 2 * n_control
+    assert plant_s["plant_steps"] == timing.steps_per_control * n_control
     # The bus error, reported: every send while down raised CanOperationError (ENETDOWN) and
     # was counted. (The socket's own ENETDOWN goes to the first send after the link went down,
     # which consumes it, so a node that keeps sending sees no receive error.)
     for summary in (plant_s, ecu_s):
         assert summary["bus"]["send_errors"].get("CanOperationError", 0) >= 1, summary["bus"]
     for node, prefix in SETTINGS.items():  # and said so, once per outage
-        lines = procs[node].output.lines
+        lines = procs[node].lines
         assert any(line.startswith(f"{prefix}: cannot send ") for line in lines), outputs[node]
         assert any(line.startswith(f"{prefix}: sending again after ") for line in lines), \
             outputs[node]
