@@ -1,38 +1,38 @@
-"""Where the shipped DBC and default configuration live.
+"""Where the shipped DBC and default configuration live: the package's data
+(`importlib.resources`), in a source checkout and in an installed wheel alike.
 
-In a source checkout they are `dbc/` and `config/` at the top of the repository;
-an installed wheel carries copies as package data (`hevhil/data/`). The
-environment variables HEVHIL_DBC and HEVHIL_CONFIG override both.
+In a checkout `hevhil/data/` links to `dbc/` and `config/` at the top of the repository,
+so there is one copy of each file; a wheel carries them as package data. The environment
+variables HEVHIL_DBC and HEVHIL_CONFIG override both.
 """
 
 from __future__ import annotations
 
 import os
+from importlib.resources import files
 from pathlib import Path
 
-_PACKAGE = Path(__file__).resolve().parent
-_CHECKOUT = _PACKAGE.parent
 DBC_NAME = "hev_powertrain.dbc"
+
+
+def _data(name: str) -> Path:
+    # hevhil is installed as files (no zip), so the resource is a file; resolved, it names
+    # the checkout's own dbc/ and config/ rather than the links to them
+    return Path(str(files("hevhil") / "data" / name)).resolve()
 
 
 def default_dbc_path() -> Path:
     """The DBC every node loads unless told otherwise."""
     if os.environ.get("HEVHIL_DBC"):
         return Path(os.environ["HEVHIL_DBC"])
-    for candidate in (_CHECKOUT / "dbc" / DBC_NAME, _PACKAGE / "data" / DBC_NAME):
-        if candidate.is_file():
-            return candidate
-    return _CHECKOUT / "dbc" / DBC_NAME
+    return _data(DBC_NAME)
 
 
 def default_config_dir() -> Path:
     """The folder holding vehicle.yaml, scenario.yaml and controllers.yaml."""
     if os.environ.get("HEVHIL_CONFIG"):
         return Path(os.environ["HEVHIL_CONFIG"])
-    for candidate in (_CHECKOUT / "config", _PACKAGE / "data" / "config"):
-        if (candidate / "vehicle.yaml").is_file():
-            return candidate
-    return _CHECKOUT / "config"
+    return _data("config")
 
 
 def shown(path: Path | str) -> str:

@@ -1,6 +1,6 @@
 """Record a run's CAN frames to a file a killed process still leaves readable.
 
-`open_log(path, ...)` picks python-can's writer by the extension (`can.Logger`):
+`open_log(path, ...)` takes python-can's writer for the extension (`can.Logger`):
 
     .log  candump -l text, `(1700000000.123456) vcan0 0B1#0102...`  (CanutilsLogWriter)
     .asc  Vector ASCII                                               (ASCWriter)
@@ -16,7 +16,12 @@ guarantees after a kill:
 - .log/.asc: every complete line is a frame; `read_log` drops a truncated last line. The .asc
   lacks its closing "End TriggerBlock", which python-can's ASCReader does not need.
 - .blf: every flushed container is readable; the file header keeps its start-up values
-  (object count 0), which python-can's BLFReader does not rely on.
+  (object count 0), which python-can's BLFReader does not rely on. A container cut short
+  at the end of the file is the killed writer's: `read_log` stops there and says so.
+
+Anything else that cannot be read is a corrupt log: `read_log` raises a LogError naming the
+file, where it went bad (line, or byte offset) and how many frames it read before. (In an
+.asc, python-can's reader skips lines it does not know, comments and events among them.)
 
 Beside the log, `FILE.json` (e.g. `run.log.json`) records what made it: the case, the resolved
 configuration, the DBC and its hash, the bus and the program versions. It is written when the
@@ -27,14 +32,15 @@ cut would need fsync, which we do not pay for at 1.5 kHz.
 from __future__ import annotations
 
 import argparse
+import copy
 import datetime
-import io
 import json
+import logging
 import os
 import queue
 import threading
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +53,8 @@ from hevhil.errors import HevhilError
 FORMATS = {".log": "candump -l", ".asc": "Vector ASC", ".blf": "Vector BLF"}
 FLUSH_INTERVAL_S = 0.25
 _POLL_S = 0.05
+
+log = logging.getLogger(__name__)
 
 
 class LogError(HevhilError, ValueError):
@@ -73,13 +81,15 @@ def check_log_path(path: Path | str) -> Path:
 class Recorder(can.Listener):
     """Queues frames from any thread; a writer thread writes and flushes them."""
 
-    def __init__(self, path: Path | str, channel: str | None = None) -> None:
+    def __init__(self, path: Path | str) -> None:
         self.path = check_log_path(path)
         self.errors = 0
         self.written = 0
         self._queue: queue.SimpleQueue[can.Message | None] = queue.SimpleQueue()
         try:
-            self._writer = _open_writer(self.path, channel)
+            # candump -l names an interface; python-can's writer says vcan0 for frames that
+            # have none (udp_multicast's)
+            self._writer = can.Logger(self.path)
         except OSError as exc:
             raise LogError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
         self._thread = threading.Thread(target=self._run, name=f"log {self.path.name}",
@@ -96,7 +106,8 @@ class Recorder(can.Listener):
     def log(self, msg: can.Message) -> None:
         """Record a frame this process sent (stamped now if it carries no timestamp)."""
         if not msg.timestamp:
-            msg = _copy(msg, timestamp=time.time(), is_rx=False)
+            msg = copy.copy(msg)
+            msg.timestamp, msg.is_rx = time.time(), False
         self._queue.put(msg)
 
     def stop(self) -> None:
@@ -131,29 +142,12 @@ class Recorder(can.Listener):
                 last_flush = time.monotonic()
 
 
-def _open_writer(path: Path, channel: str | None) -> can.io.MessageWriter:
-    if path.suffix.lower() == ".blf":
-        return can.BLFWriter(path)
-    if path.suffix.lower() == ".log":
-        # candump -l names an interface; frames from udp_multicast carry none.
-        return can.CanutilsLogWriter(path, channel=channel or "vcan0")
-    return can.ASCWriter(path)
-
-
 def _flush(writer: can.io.MessageWriter) -> None:
     # BLFWriter keeps frames in memory until a 128 KiB container fills (minutes of a quiet
     # bus); its _flush() closes the current container early. Text writers flush their file.
     if isinstance(writer, can.BLFWriter):
         writer._flush()  # noqa: SLF001 - no public way to end a container early
     writer.file.flush()
-
-
-def _copy(msg: can.Message, **changes: Any) -> can.Message:
-    fields = {name: getattr(msg, name) for name in (
-        "timestamp", "arbitration_id", "is_extended_id", "is_remote_frame", "is_error_frame",
-        "channel", "dlc", "data", "is_fd", "is_rx", "bitrate_switch", "error_state_indicator")}
-    fields.update(changes)
-    return can.Message(**fields)
 
 
 def write_sidecar(path: Path | str, *, case: str | None = None, config: Any = None,
@@ -181,9 +175,9 @@ def write_sidecar(path: Path | str, *, case: str | None = None, config: Any = No
     return target
 
 
-def open_log(path: Path | str, *, channel: str | None = None, **sidecar: Any) -> Recorder:
+def open_log(path: Path | str, **sidecar: Any) -> Recorder:
     """A started Recorder on `path` with its JSON sidecar written (see `write_sidecar`)."""
-    recorder = Recorder(path, channel=channel)
+    recorder = Recorder(path)
     try:
         write_sidecar(recorder.path, **sidecar)
     except OSError as exc:
@@ -200,26 +194,70 @@ def add_log_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def read_log(path: Path | str) -> Iterator[can.Message]:
-    """The frames of a log, in file order; a truncated tail left by a killed writer ends it."""
+    """The frames of a log, in file order. A record cut short at the very end (a killed
+    writer's) ends it, with a line saying so; a corrupt record anywhere else is a LogError
+    naming the file, the place and the frames read before it."""
     path = Path(path)
     if path.suffix.lower() not in FORMATS:
         raise LogError(f"{path}: unknown log format {path.suffix!r} "
                        f"(expected one of {', '.join(FORMATS)})")
     if not path.is_file():
         raise LogError(f"{path}: no such log file")
-    if path.suffix.lower() == ".log":
-        yield from _read_candump_lines(path)
-        return
-    try:
-        yield from can.LogReader(path)
-    except Exception:  # noqa: BLE001 - python-can raises struct/zlib/parse errors on a torn tail
-        return
+    if path.suffix.lower() == ".blf":
+        yield from _read_blf(path)
+    else:
+        yield from _read_text(path)
 
 
-def _read_candump_lines(path: Path) -> Iterator[can.Message]:
-    # Line by line so that only a torn last line is skipped, never the rest of the file.
+class _Lines:
+    """Text lines handed to a python-can reader as a file is (one iterator, however often
+    the reader starts a loop over it), counted for the error's line number."""
+
+    def __init__(self, lines: Iterable[str]) -> None:
+        self._lines, self.number = iter(lines), 0
+
+    def __iter__(self) -> _Lines:
+        return self
+
+    def __next__(self) -> str:
+        line = next(self._lines)
+        self.number += 1
+        return line
+
+    def close(self) -> None:
+        pass
+
+
+def _read_text(path: Path) -> Iterator[can.Message]:
     with path.open(encoding="utf-8", errors="replace") as text:
         lines = text.read().splitlines(keepends=True)
     if lines and not lines[-1].endswith("\n"):
-        lines.pop()   # the writer was killed mid-line
-    yield from can.CanutilsLogReader(io.StringIO("".join(lines)))
+        lines.pop()  # the writer was killed mid-line
+        log.info("%s: the last line is cut short (a writer stopped mid-line): ignored", path)
+    counted = _Lines(lines)
+    reader = can.CanutilsLogReader if path.suffix.lower() == ".log" else can.ASCReader
+    frames = 0
+    try:
+        for msg in reader(counted):  # type: ignore[arg-type]
+            frames += 1
+            yield msg
+    except (ValueError, IndexError) as exc:
+        raise LogError(f"{path}: line {counted.number}: not a frame ({exc}); "
+                       f"{frames} frames read before it") from None
+
+
+def _read_blf(path: Path) -> Iterator[can.Message]:
+    reader = can.BLFReader(path)
+    frames = 0
+    try:
+        for msg in reader:
+            frames += 1
+            yield msg
+    except Exception as exc:  # noqa: BLE001 - python-can raises struct, zlib and value errors
+        at, size = reader.file.tell(), path.stat().st_size
+        reader.stop()
+        if at < size:
+            raise LogError(f"{path}: corrupt at byte {at} of {size} ({type(exc).__name__}: "
+                           f"{exc}); {frames} frames read before it") from None
+        log.info("%s: the last container is cut short (a writer stopped mid-write): "
+                 "%d frames read", path, frames)
