@@ -12,14 +12,12 @@ import random
 import time
 
 from hevhil.codec import Decoder, Encoder
-from hevhil.dbc import Dbc
-
-PROTOCOL = {"AliveCounter", "CRC", "Step"}
+from hevhil.dbc import COUNTER, CRC, PROTOCOL_SIGNALS, STEP, Dbc
 
 
 def _values(dbc: Dbc, name: str, rng: random.Random, n: int) -> list[dict[str, float]]:
-    signals = [s for s in dbc.message(name).signals if s.name not in PROTOCOL]
-    return [{s.name: rng.uniform(float(s.minimum), float(s.maximum)) if not s.choices
+    signals = [s for s in dbc.layout(name).signals if s.name not in PROTOCOL_SIGNALS]
+    return [{s.name: rng.uniform(s.minimum, s.maximum) if s.choices is None
              else rng.choice(sorted(s.choices)) for s in signals} for _ in range(n)]
 
 
@@ -28,31 +26,30 @@ REPEATS = 5
 
 def _per_call_us(fn, items) -> float:
     """Best of REPEATS passes (as timeit advises: the others only add the machine's noise)."""
-    best = None
+    best: int | None = None
     for _ in range(REPEATS):
         started = time.perf_counter_ns()
         for item in items:
             fn(item)
         elapsed = time.perf_counter_ns() - started
         best = elapsed if best is None else min(best, elapsed)
+    assert best is not None
     return best / len(items) / 1e3
 
 
 def bench_message(dbc: Dbc, name: str, n: int, rng: random.Random) -> dict:
     message = dbc.message(name)
-    receiver = "ECU" if "PLANT" in message.senders else "PLANT"
     values = _values(dbc, name, rng, n)
     encoder = Encoder(dbc, name)
-    has_step = any(s.name == "Step" for s in message.signals)
+    has_step = dbc.has_step(name)
     step = 0 if has_step else None
     frames = [encoder.encode(v, step) for v in values]  # warm-up, and the frames to decode
     encoder = Encoder(dbc, name)
     ours_enc = _per_call_us(lambda v: encoder.encode(v, step), values)
-    decoder = Decoder(dbc, receiver)
+    decoder = Decoder(dbc)  # every message: the receiving node's checks, for either side
     clock = iter(range(0, 10**12, 1_000_000))
     ours_dec = _per_call_us(lambda f: decoder.decode(f, next(clock)), frames)
-    full = [{**v, "AliveCounter": 0, "CRC": 0, **({"Step": 0} if has_step else {})}
-            for v in values]
+    full = [{**v, COUNTER: 0, CRC: 0, **({STEP: 0} if has_step else {})} for v in values]
     plain_enc = _per_call_us(lambda v: message.encode(v, strict=True), full)
     payloads = [bytes(f.data) for f in frames]
     plain_dec = _per_call_us(message.decode, payloads)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import Any
 
 from benchmarks import cyclictest
 from benchmarks.procs import run_module
@@ -35,8 +36,8 @@ def run(seconds: float, recording: Path, workdir: Path) -> dict:
     path, found = cyclictest.ensure()
     out: dict = {"seconds": seconds, "period_us": 1000, "sched_fifo": why,
                  "cyclictest": found, "rows": []}
-    baselines = {p: cyclictest.run(path, seconds, p) if path else {"error": found}
-                 for p in policies}
+    baselines: dict[str, dict[str, Any]] = {
+        p: cyclictest.run(path, seconds, p) if path else {"error": found} for p in policies}
     loops = {node: _loops(node, policies, seconds, recording, workdir)
              for node in ("plant", "ecu")}
     for policy in policies:

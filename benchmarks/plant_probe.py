@@ -58,7 +58,7 @@ class ProbedPlant(PlantNode):
         self.sent_at: dict[int, int] = {}
         dbc = self.io.dbc
         self.bus = CountingBus(self.io.bus, dbc.layout("PLANT_Speeds"), self.sent_at)
-        self.io.bus = self.bus
+        self.io.bus = self.bus  # type: ignore[assignment] # a proxy with the bus's interface
         self.arrived_ns: list[int] = []
         self.used_ns: list[int] = []
         self.rx_frames, self.rx_bits = 0, 0

@@ -58,7 +58,7 @@ def ecu_step_times(config: Config, case: str, link: RecordingLink) -> dict:
     """p50/p99 of `Ecu.step` alone over the recorded run, and whether it replayed exactly."""
     from ecu_node.ecu import Ecu
 
-    ecu = Ecu(config.vehicle, config.scenario, config.controllers, case)
+    ecu = Ecu(config.vehicle.as_mapping(), config.scenario.as_mapping(), config.controllers, case)
     dbc = load_dbc()
     timing, command_layout = LoopTiming.from_dbc(dbc), dbc.layout("ECU_Command")
     # The plant got the command after DBC quantisation: equal to within half a raw step.

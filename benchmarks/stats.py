@@ -28,7 +28,7 @@ def summarise_ns(samples_ns: Sequence[int], period_ns: int | None = None) -> dic
     return out
 
 
-def ratio(ours: float, baseline: float) -> float | None:
+def ratio(ours: float | None, baseline: float | None) -> float | None:
     """ours / baseline, None where the baseline is zero or missing."""
     if baseline is None or ours is None or not baseline or math.isnan(baseline):
         return None

@@ -7,7 +7,7 @@ import importlib.util
 import json
 from pathlib import Path
 
-from benchmarks.procs import ROOT, Child, module_argv
+from benchmarks.procs import ROOT, run_module
 
 PLAN = ROOT / "sweeps" / "smoke.yaml"
 
@@ -18,8 +18,8 @@ def run(workdir: Path, timeout_s: float = 900.0) -> dict:
     if importlib.util.find_spec("distributed") is None:
         return {"skipped": "dask[distributed] not installed (the project's sweep extra)"}
     out = workdir / "sweep-smoke"
-    done = Child(module_argv("hevhil.cli", "sweep", "--plan", str(PLAN), "--out", str(out)),
-                 workdir / "sweep.log").finish(timeout_s)
+    done = run_module("hevhil.cli", ["sweep", "--plan", str(PLAN), "--out", str(out)],
+                      workdir / "sweep.log", timeout_s)
     throughput = out / "throughput.json"
     if done.returncode or not throughput.is_file():
         return {"error": done.output.strip().splitlines()[-1:] or [f"exit {done.returncode}"]}

@@ -49,7 +49,8 @@ class EcuNode:
         self.io = started
         config, dbc = started.config, started.dbc
         self.loop = started.timing
-        self.ecu = Ecu(config.vehicle, config.scenario, config.controllers, case)
+        self.ecu = Ecu(config.vehicle.as_mapping(), config.scenario.as_mapping(),
+                       config.controllers, case)
         self.case_code = dbc.case_code(case)
         self.guard = EcuGuard(self.ecu, safe_command(dbc), dbc.code("ClutchState", "LOCKED"))
         self.identity = DbcIdentity(dbc, "PLANT_Heartbeat")

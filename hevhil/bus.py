@@ -47,6 +47,11 @@ STANDARD_MASK = 0x7FF
 _VCAN_SYSFS = Path("/sys/class/net") / VCAN
 
 
+def vcan_present() -> bool:
+    """Whether this host has the vcan0 interface (the default bus is then socketcan)."""
+    return _VCAN_SYSFS.exists()
+
+
 def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
     """python-can's bus flags, identical for every hevhil process."""
     can.cli.add_bus_arguments(parser)
@@ -57,7 +62,7 @@ def resolve(namespace: argparse.Namespace) -> dict[str, Any]:
     interface = getattr(namespace, "interface", None) or os.environ.get("CAN_INTERFACE")
     channel = getattr(namespace, "channel", None) or os.environ.get("CAN_CHANNEL")
     if not interface:
-        interface = "socketcan" if _VCAN_SYSFS.exists() else "udp_multicast"
+        interface = "socketcan" if vcan_present() else "udp_multicast"
     if not channel:
         channel = {"socketcan": VCAN, "udp_multicast": MULTICAST_GROUP}.get(interface)
     config: dict[str, Any] = {"interface": interface, "channel": channel}

@@ -129,6 +129,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     console.setup("hevhil.busload", console.verbosity(args))
     try:
         db = cantools.database.load_file(args.dbc)
+        if not isinstance(db, cantools.database.can.Database):
+            raise BusLoadError("not a CAN database")
         print(render(bus_load(db, args.bitrate)))
     except (OSError, BusLoadError, cantools.database.UnsupportedDatabaseFormatError) as error:
         log.error("%s: %s", args.dbc, error)

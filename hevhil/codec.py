@@ -24,12 +24,14 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Mapping
+from typing import cast
 
 import can
 from cantools.database.can import Message, Signal
 
 from hevhil.dbc import COUNTER, CRC, PROTOCOL_SIGNALS, STEP, Dbc
 from hevhil.errors import HevhilError
+from hevhil.layout import MessageLayout
 from hevhil.receiver import MessageState
 
 
@@ -71,6 +73,7 @@ class Encoder:
         self._counter_modulo, self._step_modulo = dbc.counter_modulo, dbc.step_modulo
         app = dbc.app_signals(message_name)
         self._app_signals = [s for s in self.message.signals if s.name in app]
+        self._range = {s.name: (s.minimum, s.maximum) for s in dbc.layout(message_name).signals}
 
     @property
     def signal_names(self) -> list[str]:
@@ -101,7 +104,7 @@ class Encoder:
         if not math.isfinite(value):
             raise EncodeError(f'Expected signal "{signal.name}" in message "{name}" to be '
                               f"finite, but got {value}.")
-        low, high = float(signal.minimum), float(signal.maximum)
+        low, high = self._range[signal.name]
         if not low <= value <= high:
             self.saturated[signal.name] += 1
             value = min(max(value, low), high)
@@ -127,7 +130,8 @@ class Decoder:
                        for m in self._messages.values()}
         self.last: dict[str, dict[str, float]] = {}
         # Per-message signal facts hoisted out of the per-frame checks (same arithmetic).
-        self._checks = {m.name: _signal_checks(m) for m in self._messages.values()}
+        self._checks = {m.name: _signal_checks(m, dbc.layout(m.name))
+                        for m in self._messages.values()}
 
     @property
     def receive_ids(self) -> list[int]:
@@ -147,7 +151,7 @@ class Decoder:
         if len(data) < 2 or data[0] != profile2_crc(data, self._data_id[msg.arbitration_id]):
             state.on_reject("crc", now_ns)
             return None
-        raw = message.decode(data, decode_choices=False, scaling=False)
+        raw = _raw_counts(message, data)
         values, problem = _checked_physical(self._checks[message.name], raw)
         if problem is not None:
             state.on_reject(problem, now_ns)
@@ -183,19 +187,32 @@ class Decoder:
         return None
 
 
-_Check = tuple[str, frozenset | None, float, float, float, float]
+_Check = tuple[str, frozenset[int] | None, float, float, float, float]
 
 
-def _signal_checks(message: Message) -> list[_Check]:
+def _raw_counts(message: Message, data: bytes) -> Mapping[str, int]:
+    """cantools' decode of a frame into raw counts (no scaling, no value-table names)."""
+    return cast(Mapping[str, int], signal_values(message, data, scaling=False))
+
+
+def signal_values(message: Message, data: bytes, scaling: bool = True) -> dict[str, float]:
+    """cantools' decode of a payload, numbers only (value-table entries as their number);
+    no check at all: for a frame being changed on purpose (fault injection)."""
+    decoded = message.decode(data, decode_choices=False, scaling=scaling)
+    # numbers, with decode_choices off, for a message without multiplexing (none in the DBC)
+    return cast(dict[str, float], decoded)
+
+
+def _signal_checks(message: Message, layout: MessageLayout) -> list[_Check]:
     """(name, value table or None, scale, offset, low, high) per signal: a range end plus half
-    a raw step still rounds to the end, so it is in range."""
-    checks = []
-    for signal in message.signals:
-        table = (frozenset(signal.choices) if signal.choices and
-                 signal.name not in PROTOCOL_SIGNALS else None)
-        half_step = abs(float(signal.scale)) / 2
+    a raw step still rounds to the end, so it is in range. Scale and offset are cantools'
+    own (an integer scale keeps integer values integers)."""
+    checks: list[_Check] = []
+    for signal, laid in zip(message.signals, layout.signals, strict=True):
+        table = laid.choices if signal.name not in PROTOCOL_SIGNALS else None
+        half_step = abs(laid.scale) / 2
         checks.append((signal.name, table, signal.scale, signal.offset,
-                       float(signal.minimum) - half_step, float(signal.maximum) + half_step))
+                       laid.minimum - half_step, laid.maximum + half_step))
     return checks
 
 

@@ -21,7 +21,7 @@ OWN_LOGGERS = ("hevhil", "plant_node", "ecu_node", "benchmarks")
 class _Stderr(logging.StreamHandler):  # type: ignore[type-arg]
     """A handler on whatever sys.stderr is when a record comes (pytest swaps it per test)."""
 
-    @property  # type: ignore[override]
+    @property
     def stream(self) -> TextIO:
         return sys.stderr
 

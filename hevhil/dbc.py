@@ -150,7 +150,7 @@ def load_dbc(path: Path | str | None = None) -> Dbc:
     except (UnicodeDecodeError, cantools.database.UnsupportedDatabaseFormatError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DbcError(f"{path}: not a valid DBC: {first}") from None
-    if not db.messages:
+    if not isinstance(db, cantools.database.can.Database) or not db.messages:
         raise DbcError(f"{path}: the DBC defines no messages")
     cycle_ms: dict[str, int] = {}
     data_id: dict[str, int] = {}
@@ -223,10 +223,13 @@ def _check_message(path: Path, message: Message) -> tuple[int, int]:
     where = f'{path}: message "{message.name}"'
     if message.is_extended_frame or message.is_fd:
         raise DbcError(f"{where}: expected a classical frame with an 11-bit ID")
+    for signal in message.signals:
+        if signal.minimum is None or signal.maximum is None:
+            raise DbcError(f'{where}: signal "{signal.name}" has no [min|max] range')
     names = {signal.name for signal in message.signals}
-    for signal in E2E_SIGNALS:
-        if signal not in names:
-            raise DbcError(f'{where}: missing the E2E signal "{signal}"')
+    for name in E2E_SIGNALS:
+        if name not in names:
+            raise DbcError(f'{where}: missing the E2E signal "{name}"')
     attributes = message.dbc.attributes if message.dbc is not None else {}
     for attribute in REQUIRED_ATTRIBUTES:
         if attribute not in attributes:

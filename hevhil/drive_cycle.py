@@ -71,11 +71,11 @@ class DriveCycle:
 
     def speeds(self, t: ArrayLike) -> NDArray[np.float64]:
         """Target speeds [m/s] for an array of times."""
-        return np.interp(np.asarray(t, dtype=float), self._t, self._v)
+        return np.asarray(np.interp(np.asarray(t, dtype=float), self._t, self._v))
 
     def speeds_kmh(self, t: ArrayLike) -> NDArray[np.float64]:
         """Target speeds [km/h] for an array of times."""
-        return np.interp(np.asarray(t, dtype=float), self._t, self._v_kmh)
+        return np.asarray(np.interp(np.asarray(t, dtype=float), self._t, self._v_kmh))
 
 
 def _slopes(t: list[float], v: list[float]) -> list[float]:

@@ -76,6 +76,7 @@ def decoded(db: cantools.database.can.Database, msg: can.Message) -> str:
         values = message.decode(bytes(msg.data), decode_choices=True)
     except Exception as exc:  # noqa: BLE001 - bus input: a bad frame is printed, never fatal
         return f" :: {message.name}: cannot decode: {exc}"
+    assert isinstance(values, dict)  # no multiplexed messages in a hevhil DBC
     signals = {s.name: s for s in message.signals}
     parts = []
     for name, value in values.items():
@@ -125,7 +126,7 @@ def run_dump(args: argparse.Namespace) -> int:
              count=args.count)
     except BrokenPipeError:
         # `hevhil dump | head` closed the pipe: stop quietly, as candump does.
-        sys.stdout = None  # type: ignore[assignment]
+        sys.stdout = None
     finally:
         bus.shutdown()
     return 0

@@ -23,7 +23,7 @@ import can
 import numpy as np
 
 from hevhil.codec import Decoder
-from hevhil.dbc import Dbc, load_dbc
+from hevhil.dbc import Dbc
 from hevhil.link import Link
 
 
@@ -84,13 +84,11 @@ class FaultLink(Link):
         delay_ns = self.delay_steps * self.period_ns
         to_ecu, to_plant = np.random.SeedSequence(seed).spawn(2)
         # Link decodes through these two attributes; the channels wrap its decoders
-        self._ecu_rx = FaultyChannel(self._ecu_rx, delay_ns, loss, np.random.default_rng(to_ecu))
-        self._plant_rx = FaultyChannel(self._plant_rx, delay_ns, loss,
-                                       np.random.default_rng(to_plant))
-
-    @classmethod
-    def from_default_dbc(cls, **faults) -> FaultLink:
-        return cls(load_dbc(), **faults)
+        self._channels = (
+            FaultyChannel(Decoder(dbc, "ECU"), delay_ns, loss, np.random.default_rng(to_ecu)),
+            FaultyChannel(Decoder(dbc, "PLANT"), delay_ns, loss,
+                          np.random.default_rng(to_plant)))
+        self._ecu_rx, self._plant_rx = self._channels
 
     @property
     def applied_delay_ms(self) -> float:
@@ -98,5 +96,5 @@ class FaultLink(Link):
 
     def counts(self) -> dict[str, int]:
         """Frames sent and dropped per direction (for the sweep's table)."""
-        return {"frames_sent": self._ecu_rx.sent + self._plant_rx.sent,
-                "frames_dropped": self._ecu_rx.dropped + self._plant_rx.dropped}
+        return {"frames_sent": sum(c.sent for c in self._channels),
+                "frames_dropped": sum(c.dropped for c in self._channels)}

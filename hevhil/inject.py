@@ -18,7 +18,7 @@ import json
 import logging
 import os
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -59,7 +59,7 @@ class Injector:
                  junk_to: tuple[str, int, str] | None) -> None:
         self.plan, self.dbc, self.bus, self.inbox = plan, dbc, bus, inbox
         self.junk_to = junk_to
-        self.sent = collections.Counter()
+        self.sent: collections.Counter[int] = collections.Counter()  # by step index
         self.send_errors = 0
         self._arrivals: dict[int, list[float]] = collections.defaultdict(list)
         self._mine: collections.Counter = collections.Counter()  # (id, data) sent, not yet seen
@@ -153,17 +153,21 @@ class Injector:
                 "receive_errors": dict(self.inbox.errors)}
 
     def _rates(self, start: float, end: float) -> dict[str, float]:
-        """Frames seen in [start, end) over what the DBC cycle time promises, per message
-        whose cycle fits the window MIN_CYCLES times (a 1 s heartbeat says nothing in 0.5 s)."""
-        rates = {}
-        for frame_id in sorted(self._arrivals):
-            name = self._by_id[frame_id].name
-            window_ms, cycle_ms = (end - start) * 1000.0, self.dbc.cycle_ms[name]
-            if window_ms < MIN_CYCLES * cycle_ms:
-                continue
-            seen = sum(1 for t in self._arrivals[frame_id] if start <= t < end)
-            rates[name] = round(seen * cycle_ms / window_ms, 3)
-        return rates
+        arrivals = {self._by_id[frame_id].name: times for frame_id, times in self._arrivals.items()}
+        return rate_ratios(arrivals, self.dbc.cycle_ms, start, end)
+
+
+def rate_ratios(arrivals: Mapping[str, Sequence[float]], cycle_ms: Mapping[str, int],
+                start: float, end: float) -> dict[str, float]:
+    """Frames seen in [start, end) over what the DBC cycle time promises, per message whose
+    cycle fits the window MIN_CYCLES times (a 1 s heartbeat says nothing in 0.5 s)."""
+    window_ms, rates = (end - start) * 1000.0, {}
+    for name in sorted(arrivals):
+        if window_ms < MIN_CYCLES * cycle_ms[name]:
+            continue
+        seen = sum(1 for t in arrivals[name] if start <= t < end)
+        rates[name] = round(seen * cycle_ms[name] / window_ms, 3)
+    return rates
 
 
 def junk_target(config: dict[str, Any], plan: Plan) -> tuple[str, int, str] | None:

@@ -31,7 +31,7 @@ from typing import Any
 
 import can
 
-from hevhil.codec import profile2_crc
+from hevhil.codec import profile2_crc, signal_values
 from hevhil.config import Choice, Integer, Number, read_yaml, validate
 from hevhil.dbc import COUNTER, PROTOCOL_SIGNALS, STEP, Dbc
 from hevhil.errors import ConfigError
@@ -162,7 +162,7 @@ def corrupt(msg: can.Message, what: str, dbc: Dbc, bit: int = 0) -> can.Message:
     elif what == "bit":
         data[bit // 8 % len(data)] ^= 1 << (bit % 8)
     elif what == "counter":
-        raw = message.decode(bytes(data), decode_choices=False, scaling=False)
+        raw = signal_values(message, bytes(data), scaling=False)
         raw[COUNTER] = (int(raw[COUNTER]) + COUNTER_JUMP) % dbc.counter_modulo
         data = bytearray(_with_crc(bytearray(message.encode(raw, scaling=False)), data_id))
     else:
@@ -174,7 +174,7 @@ def forge(msg: can.Message, dbc: Dbc, signal: str, value: float, advance: bool) 
     """`msg` with `signal` set to `value` (physical), CRC recomputed. With `advance`, the
     counter (and Step) are those of the sender's next frame: the masquerade E2E cannot see."""
     message = dbc.db.get_message_by_frame_id(msg.arbitration_id)
-    values = message.decode(bytes(msg.data), decode_choices=False)
+    values = signal_values(message, bytes(msg.data))
     values[signal] = value
     if advance:
         values[COUNTER] = (int(values[COUNTER]) + 1) % dbc.counter_modulo
@@ -220,8 +220,8 @@ class StepActions:
         if action == "corrupt":
             return Effect(corrupt(frame, args["what"], self.dbc, args["bit"]), "corrupted")
         message = self.dbc.db.get_message_by_frame_id(frame.arbitration_id)
-        value = self._frozen.setdefault(step.index, float(message.decode(
-            bytes(frame.data), decode_choices=False)[args["signal"]]))
+        value = self._frozen.setdefault(
+            step.index, float(signal_values(message, bytes(frame.data))[args["signal"]]))
         return Effect(forge(frame, self.dbc, args["signal"], value, advance=self.on_bus),
                       "frozen")
 

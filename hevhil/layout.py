@@ -17,6 +17,7 @@ import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import cast
 
 from cantools.database.can import Message, Signal
 
@@ -81,6 +82,9 @@ class MessageLayout:
 
 
 def signal_layout(signal: Signal) -> SignalLayout:
+    """One signal's layout (the DBC check has made sure it has a range)."""
+    if signal.minimum is None or signal.maximum is None:
+        raise ValueError(f'signal "{signal.name}" has no range')
     scale, offset = float(signal.scale), float(signal.offset)
     minimum, maximum = float(signal.minimum), float(signal.maximum)
     raw_low, raw_high = sorted(((minimum - offset) / scale, (maximum - offset) / scale))
@@ -102,4 +106,5 @@ def value_table(signal: Signal) -> type[enum.IntEnum]:
     """The signal's value table as an IntEnum named after the signal."""
     members: Mapping[str, int] = {str(label): int(value)
                                   for value, label in sorted((signal.choices or {}).items())}
-    return enum.IntEnum(signal.name, dict(members))  # type: ignore[misc]
+    # the functional API makes a class, which typeshed cannot say
+    return cast(type[enum.IntEnum], enum.IntEnum(signal.name, dict(members)))

@@ -9,18 +9,27 @@ what a lockstep run over CAN sees. `DirectLink` hands the dicts over unchanged
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any, Protocol, Self
+
+import can
 
 from hevhil.codec import Decoder, Encoder
 from hevhil.dbc import CONTROL_MESSAGES, Dbc, load_dbc
 
 
+class Receiving(Protocol):
+    """What stands at the receiving end of a link: a Decoder, or a faulty channel to one."""
+
+    def decode(self, msg: can.Message, now_ns: int) -> dict[str, float] | None: ...
+
+
 class DirectLink:
     """No bus: the ECU sees the plant's values unquantised, and vice versa."""
 
-    def plant_to_ecu(self, measurements: Mapping[str, float], step: int) -> dict:
+    def plant_to_ecu(self, measurements: Mapping[str, float], step: int) -> dict[str, float]:
         return dict(measurements)
 
-    def ecu_to_plant(self, commands: Mapping[str, float], step: int) -> dict:
+    def ecu_to_plant(self, commands: Mapping[str, float], step: int) -> dict[str, float]:
         return dict(commands)
 
 
@@ -34,16 +43,17 @@ class Link:
         self._plant_tx = {name: Encoder(dbc, name) for name in CONTROL_MESSAGES
                           if name in plant_sends}
         self._ecu_tx = Encoder(dbc, "ECU_Command")
-        self._ecu_rx = Decoder(dbc, "ECU")
-        self._plant_rx = Decoder(dbc, "PLANT")
-        self._seen_by_ecu: dict = {}
-        self._seen_by_plant: dict = {}
+        self._ecu_rx: Receiving = Decoder(dbc, "ECU")
+        self._plant_rx: Receiving = Decoder(dbc, "PLANT")
+        self._seen_by_ecu: dict[str, float] = {}
+        self._seen_by_plant: dict[str, float] = {}
 
     @classmethod
-    def from_default_dbc(cls) -> Link:
-        return cls(load_dbc())
+    def from_default_dbc(cls, **options: Any) -> Self:
+        """The link (or a subclass, given its options) on the shipped DBC."""
+        return cls(load_dbc(), **options)
 
-    def plant_to_ecu(self, measurements: Mapping[str, float], step: int) -> dict:
+    def plant_to_ecu(self, measurements: Mapping[str, float], step: int) -> dict[str, float]:
         now_ns = step * self.period_ns
         for encoder in self._plant_tx.values():
             frame = encoder.encode(measurements, step=step)  # the encoder wraps it
@@ -52,7 +62,7 @@ class Link:
                 self._seen_by_ecu.update(decoded)
         return dict(self._seen_by_ecu)
 
-    def ecu_to_plant(self, commands: Mapping[str, float], step: int) -> dict:
+    def ecu_to_plant(self, commands: Mapping[str, float], step: int) -> dict[str, float]:
         frame = self._ecu_tx.encode(commands, step=step)
         decoded = self._plant_rx.decode(frame, step * self.period_ns)
         if decoded is not None:

@@ -133,11 +133,11 @@ def _flags(state: MonitorState, message: str, names: Iterable[str], *extra: str)
 
 def _hash(state: MonitorState, heartbeat: str) -> Text:
     value = state.latest(heartbeat, "DbcHash")
-    if value is None:
+    if not isinstance(value, int):
         return Text("-", style="dim")
-    if int(value) == state.dbc.hash32:
-        return Text(f"0x{int(value):08X} same as ours", style="green")
-    return Text(f"0x{int(value):08X} differs from ours 0x{state.dbc.hash32:08X}", style="bold red")
+    if value == state.dbc.hash32:
+        return Text(f"0x{value:08X} same as ours", style="green")
+    return Text(f"0x{value:08X} differs from ours 0x{state.dbc.hash32:08X}", style="bold red")
 
 
 def add_monitor_arguments(parser: argparse.ArgumentParser) -> None:

@@ -72,7 +72,7 @@ class MessageState:
         self._check_timeout(now_ns)
         outcome = self._compare(counter)
         self.counts[outcome.value] += 1
-        if outcome is CounterCheck.LOST:
+        if outcome is CounterCheck.LOST and self.last_counter is not None:
             self.counts["frames_lost"] += (counter - self.last_counter) % self.counter_modulo - 1
         if outcome is not CounterCheck.REPEATED:
             self.last_counter = counter

@@ -42,10 +42,11 @@ import threading
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import can
 import cantools
+from can.io.generic import FileIOMessageWriter, MessageWriter
 
 from hevhil import __version__
 from hevhil.errors import HevhilError
@@ -131,10 +132,10 @@ class Recorder(can.Listener):
             try:
                 msg = self._queue.get(timeout=_POLL_S)
             except queue.Empty:
-                msg = False
-            if msg is None:
-                return
-            if msg is not False:
+                pass  # nothing came: time to flush, perhaps
+            else:
+                if msg is None:
+                    return
                 self._writer.on_message_received(msg)
                 self.written += 1
             if time.monotonic() - last_flush >= FLUSH_INTERVAL_S:
@@ -142,12 +143,13 @@ class Recorder(can.Listener):
                 last_flush = time.monotonic()
 
 
-def _flush(writer: can.io.MessageWriter) -> None:
+def _flush(writer: MessageWriter) -> None:
     # BLFWriter keeps frames in memory until a 128 KiB container fills (minutes of a quiet
     # bus); its _flush() closes the current container early. Text writers flush their file.
     if isinstance(writer, can.BLFWriter):
         writer._flush()  # noqa: SLF001 - no public way to end a container early
-    writer.file.flush()
+    if isinstance(writer, FileIOMessageWriter):
+        writer.file.flush()
 
 
 def write_sidecar(path: Path | str, *, case: str | None = None, config: Any = None,
@@ -157,7 +159,7 @@ def write_sidecar(path: Path | str, *, case: str | None = None, config: Any = No
     path = Path(path)
     info: dict[str, Any] = {
         "log": path.name, "format": FORMATS[path.suffix.lower()],
-        "started_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(),
+        "started_utc": datetime.datetime.now(datetime.UTC).isoformat(),
         "role": role, "case": case, "bus": bus,
         "program": {"hevhil": __version__, "python-can": can.__version__,
                     "cantools": cantools.__version__, "pid": os.getpid()},
@@ -186,7 +188,13 @@ def open_log(path: Path | str, **sidecar: Any) -> Recorder:
     return recorder
 
 
-def add_log_argument(parser: argparse.ArgumentParser) -> None:
+class AddsArguments(Protocol):
+    """A parser or an argument group: what takes `add_argument`."""
+
+    def add_argument(self, *names: str, **options: Any) -> argparse.Action: ...
+
+
+def add_log_argument(parser: AddsArguments) -> None:
     """`--log FILE`, the same for every hevhil process that records."""
     parser.add_argument("--log", metavar="FILE", type=Path,
                         help="record every frame to FILE (.log candump -l, .asc or .blf, "

@@ -13,8 +13,9 @@ runs.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Annotated, Any, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
@@ -121,7 +122,7 @@ class Points(_Leaf):
             points.append((x, y))
         return points
 
-    def _item(self, i: int, pair: list[Any]) -> tuple[float, float]:
+    def _item(self, i: int, pair: Sequence[Any]) -> tuple[float, float]:
         try:
             return self.x.check(pair[0]), self.y.check(pair[1])
         except _Invalid as exc:
@@ -147,6 +148,10 @@ class Section(BaseModel):
 
     def keys(self) -> list[str]:
         return list(type(self).model_fields)
+
+    def as_mapping(self) -> Mapping[str, Any]:
+        """A read-only mapping view (its sections stay Sections, which read like mappings)."""
+        return MappingProxyType(dict(self.__dict__))
 
 
 def checked(model: type[SectionT], data: Any, where: str, prefix: str = "") -> SectionT:

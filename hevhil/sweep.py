@@ -92,7 +92,7 @@ def _row(future, task: Task) -> dict:
     """The task's own row, or one naming what went wrong outside it (a lost worker)."""
     try:
         return future.result()
-    except Exception as exc:  # a worker died or the task could not be unpickled
+    except Exception as exc:  # noqa: BLE001 - a worker died or the task did not unpickle
         return {**input_columns(task), **failed_columns(),
                 "error": f"{type(exc).__name__}: {exc}".splitlines()[0], "wall_s": 0.0,
                 "cpu_s": 0.0}

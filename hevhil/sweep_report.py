@@ -81,6 +81,7 @@ def heatmaps(plan: Plan, frame: pd.DataFrame, path: Path) -> Path:
         for c, case in enumerate(plan.cases):
             image = _draw_cells(axes[r, c], tables[case], vmin, vmax, metric == "max_jerk")
             axes[r, c].set(title=f"case {case}: {label}", xlabel=x, ylabel=y)
+        assert image is not None  # a plan has at least one case
         fig.colorbar(image, ax=list(axes[r]), label=label)
     fig.suptitle(f"{plan.source.name}: worst value per cell "
                  f"(hatched: a point failed; white ring: above {COMFORT_LIMITS['germany']:g} "

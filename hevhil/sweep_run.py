@@ -27,7 +27,7 @@ def run_task(task: Task, config: Config) -> dict:
     try:
         row.update(_simulate(task, config))
         row["error"] = ""
-    except Exception as exc:  # one bad point must not end a sweep of thousands
+    except Exception as exc:  # noqa: BLE001 - one bad point must not end a sweep of thousands
         row.update(failed_columns())
         row["error"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
     # CPU time too: on a shared machine the wall time says more about the neighbours
@@ -55,7 +55,9 @@ def _simulate(task: Task, config: Config) -> dict:
                                       seed=(task.seed, task.index))
     # the ECU keeps config.vehicle (nominal); only the plant gets the point's parameters
     point_config = replace(config, scenario=task.scenario)
-    result = simulate(point_config, task.case, link=link, plant_vehicle=task.plant_vehicle)
+    # simulate's hint still says dict: it takes the typed vehicle as it takes config.vehicle
+    result = simulate(point_config, task.case, link=link,
+                      plant_vehicle=task.plant_vehicle)  # type: ignore[arg-type]
     m = result.metrics
     return {"delay_applied_ms": link.applied_delay_ms,
             **{name: float(m[name]) for name in METRIC_COLUMNS},

@@ -47,7 +47,7 @@ def friction_coefficient(p: Params, temp: float) -> float:
     return min(p.mu_max, max(p.mu_min, p.mu0 * (1.0 - p.k_mu * (temp - p.t_ref))))
 
 
-def make_rates(p: Params) -> Rates:  # noqa: C901 (one flat hot-loop function on purpose)
+def make_rates(p: Params) -> Rates:  # one flat hot-loop function, long on purpose
     j_e, j_m, j_v, j_em = p.j_e, p.j_m, p.j_v, p.j_e + p.j_m
     te_max, pe_max, w_gov, w_droop = p.te_max, p.pe_max, p.w_gov, p.w_droop
     w_gov_start = p.w_gov - p.w_droop

@@ -195,13 +195,14 @@ class PlantNode:
                                   "simulated_s": self.steps_done * self.loop.plant_dt,
                                   "wall_s": self.wall_s}
         if len(self.trace) > 1:
-            result["metrics"] = metrics.compute(arrays)
+            # metrics.compute takes arrays, though its hint says sequences
+            result["metrics"] = metrics.compute(arrays)  # type: ignore[arg-type]
             error_kmh = (arrays["v"] - arrays["v_target"]) * 3.6
             result["tracking"] = {"max_speed_error_kmh": float(abs(error_kmh).max()),
                                   "final_speed_kmh": float(arrays["v"][-1] * 3.6),
                                   "final_target_kmh": float(arrays["v_target"][-1] * 3.6)}
             result["final"] = self.plant.measurements()
-        timing = self.timing.summary()
+        timing: dict[str, Any] = dict(self.timing.summary())
         if not self.timing.samples:  # lockstep: no deadlines, so no lateness to speak of
             timing.update({k: None for k in timing if k.startswith("lateness")}, overruns=None)
         timing.update(steps=self.steps_done, paced=bool(self.timing.samples),

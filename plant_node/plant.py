@@ -87,7 +87,8 @@ class Plant:
 
     @property
     def state(self) -> PlantState:
-        return PlantState(*self._y, *self._act, clutch=self._mode)
+        engine, motor, force = self._act
+        return PlantState(*self._y, engine, motor, force, clutch=self._mode)
 
     def step(self, commands: Mapping[str, float], dt: float, slope: float = 0.0) -> None:
         """Advance by dt [s] holding the commands; slope [rad], positive uphill."""
@@ -217,9 +218,9 @@ class Plant:
     def _lock_or_slip(self, u: Inputs) -> None:
         """Speeds have met: lock if the torque fits, else slip the way the torque pushes."""
         if self._lock_margin(self._y, u) >= 0.0:
-            we, wm, *rest = self._y
+            we, wm, ww, theta_s, theta_e, lining = self._y
             w, loss = merge_speeds(we, wm, self.p)
-            self._y = (w, w, *rest)
+            self._y = (w, w, ww, theta_s, theta_e, lining)
             self._work[_CLUTCH_LOSS] += loss
             self._mode, self._sign = LOCKED, 0.0
         else:

@@ -68,15 +68,15 @@ class CommandGuard:
             self.safe_ns += now_ns - self._last_now
         self._last_now = now_ns
         age = None if last_good_ns is None else now_ns - last_good_ns
-        fresh = valid and command is not None and age is not None and age < self.hold_ns
-        if fresh and not refuse:
+        fresh = valid and age is not None and age < self.hold_ns
+        if fresh and command is not None and not refuse:
             self._enter(GuardState.NORMAL, age)
             self._held = dict(command)
             self._out = dict(command)
         elif self._held is None and not refuse:
             self._enter(GuardState.NONE, age)
             self._out = dict(self.safe)
-        elif not refuse and age is not None and age < self.hold_ns:
+        elif not refuse and self._held is not None and age is not None and age < self.hold_ns:
             self._enter(GuardState.HOLD, age)
             self._out = dict(self._held)
         else:

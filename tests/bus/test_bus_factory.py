@@ -35,7 +35,7 @@ def port() -> int:
 
 def test_default_is_vcan0_if_present_else_ipv4_multicast_with_ttl_1() -> None:
     config = hbus.resolve(parse())
-    if hbus._VCAN_SYSFS.exists():
+    if hbus.vcan_present():
         assert config == {"interface": "socketcan", "channel": "vcan0"}
     else:
         assert config == {"interface": "udp_multicast", "channel": "239.74.163.2",

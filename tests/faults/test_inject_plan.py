@@ -9,6 +9,7 @@ import pytest
 from hevhil.codec import Decoder, Encoder
 from hevhil.dbc import load_dbc
 from hevhil.errors import ConfigError
+from hevhil.inject import rate_ratios
 from hevhil.inject_plan import FaultHook, corrupt, forge, load_plan
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -142,13 +143,8 @@ def test_hook_ignores_messages_the_node_does_not_receive(dbc, tmp_path) -> None:
 
 
 def test_injector_gives_rates_only_for_messages_its_window_can_measure(dbc) -> None:
-    from hevhil.inbox import Inbox
-    from hevhil.inject import Injector
-
-    plan = load_plan(ROOT / "faults" / "junk_and_forgery.yaml", dbc, "bus")
-    injector = Injector(plan, dbc, bus=None, inbox=Inbox(), junk_to=None)  # type: ignore[arg-type]
-    speeds, heartbeat = dbc.message("PLANT_Speeds"), dbc.message("PLANT_Heartbeat")
-    injector._arrivals[speeds.frame_id] = [i * 0.002 for i in range(250)]  # 0.5 s at 2 ms
-    injector._arrivals[heartbeat.frame_id] = [0.0]  # 1 s cycle: 0.5 s says nothing about it
-    assert injector._rates(0.0, 0.5) == {"PLANT_Speeds": 1.0}
-    assert injector._rates(0.0, 5.0) == {"PLANT_Speeds": 0.1, "PLANT_Heartbeat": 0.2}
+    arrivals = {"PLANT_Speeds": [i * 0.002 for i in range(250)],  # 0.5 s at 2 ms
+                "PLANT_Heartbeat": [0.0]}  # 1 s cycle: 0.5 s says nothing about it
+    assert rate_ratios(arrivals, dbc.cycle_ms, 0.0, 0.5) == {"PLANT_Speeds": 1.0}
+    assert rate_ratios(arrivals, dbc.cycle_ms, 0.0, 5.0) == {"PLANT_Speeds": 0.1,
+                                                            "PLANT_Heartbeat": 0.2}

@@ -88,7 +88,7 @@ def scheduler(tmp_path: Path) -> Iterator[str]:
 
     address = f"tcp://127.0.0.1:{free_port()}"
     dask = [sys.executable, "-m", "dask"]
-    logs = [open(tmp_path / name, "wb") for name in ("scheduler.log", "worker.log")]  # noqa: SIM115
+    logs = [open(tmp_path / name, "wb") for name in ("scheduler.log", "worker.log")]
     procs = [subprocess.Popen([*dask, "scheduler", "--host", "127.0.0.1", "--port",
                                address.rsplit(":", 1)[1], "--no-dashboard"],
                               stdout=logs[0], stderr=subprocess.STDOUT)]

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import runpy
 import subprocess
 import sys
 import time
@@ -92,10 +93,9 @@ def _hevhil_main(argv: list[str]) -> int:
 
 
 def _cantools_main(argv: list[str]) -> int:
-    import cantools
-
+    """`python -m cantools argv...`, in this (forked) process."""
     sys.argv = ["cantools", *argv]
-    cantools._main()
+    runpy.run_module("cantools", run_name="__main__", alter_sys=True)
     return 0
 
 
