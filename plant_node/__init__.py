@@ -1,1 +1,1 @@
-"""The HEV plant model and its CAN node (the SCALEXIO of the seed study)."""
+"""The HEV plant model and its CAN node (the SCALEXIO of the paper's HIL study)."""

@@ -1,4 +1,4 @@
-# The seed's open question (its closing "future work"): how do SMC (case II) and
+# The paper's open question (its closing "future work"): how do SMC (case II) and
 # GP-SMC (case III) hold up against CAN delay and inertia error?
 #   delay_ms: one-way delay added to every frame, both directions (PLANT_* to the
 #             ECU and ECU_Command to the plant), in whole 2 ms control steps, so the

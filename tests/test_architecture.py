@@ -1,10 +1,12 @@
-"""A real HIL: the plant and the ECU share nothing but CAN frames of the DBC.
+"""A real HIL: the plant and the ECU share nothing but CAN frames of the DBC; and the layers.
 
-plant_node and ecu_node may import hevhil (shared plumbing) but never each other. Checked twice:
-by walking the source's syntax trees (a lazy import inside a function is caught as well as one at
-the top of a module), and by importing every module of one node in a fresh interpreter and
-looking for the other in sys.modules (catches a detour through hevhil, whose in-process harness
-legitimately wires both nodes).
+plant_node and ecu_node may import hevhil's lower layers (shared plumbing) but never each
+other, nor the harness or the tools (LAYERS below: every module imports only its own layer
+and those below it). The node boundary is checked twice: by walking the source's syntax trees
+(a lazy import inside a function is caught as well as one at the top of a module), and by
+importing every module of one node in a fresh interpreter and looking for the other in
+sys.modules (catches a detour through hevhil, whose in-process harness legitimately wires both
+nodes).
 """
 
 from __future__ import annotations
@@ -116,3 +118,81 @@ def test_the_checker_allows_shared_plumbing_and_relative_imports(tmp_path: Path)
     source = "import hevhil.errors\nfrom . import driveline\nfrom .clutch import Clutch\n"
     (tmp_path / "plant_node" / "model.py").write_text(source, encoding="utf-8")
     assert violations("plant_node", tmp_path) == []
+
+
+# -- the layers: each module imports only its own layer and those below ------------------------
+LAYERS: dict[str, tuple[str, ...]] = {
+    "base": ("hevhil", "hevhil.errors", "hevhil.paths", "hevhil.console", "hevhil.schema",
+             "hevhil.schemas", "hevhil.config"),
+    "can I/O and the contract": (
+        "hevhil.bus", "hevhil.multicast_scope", "hevhil.udp_filter", "hevhil.inbox",
+        "hevhil.dbc", "hevhil.layout", "hevhil.codec", "hevhil.receiver", "hevhil.recording",
+        "hevhil.busload", "hevhil.clock"),
+    "node runtime": ("hevhil.nodes", "hevhil.node_cli", "hevhil.drive_cycle",
+                     "hevhil.inject_plan", "hevhil.trace", "hevhil.metrics"),
+    "nodes": ("plant_node", "ecu_node"),
+    "harness": ("hevhil.link", "hevhil.faultlink", "hevhil.simulate", "hevhil.supervisor",
+                "hevhil.runner"),
+    "tools": ("hevhil.cli", "hevhil.monitor", "hevhil.monitor_state", "hevhil.dump",
+              "hevhil.inject", "hevhil.report", "hevhil.plots", "hevhil.paper",
+              "hevhil.logtrace", "hevhil.sweep", "hevhil.sweep_plan", "hevhil.sweep_run",
+              "hevhil.sweep_report"),
+}
+RANK = {name: rank for rank, names in enumerate(LAYERS.values()) for name in names}
+
+
+def layer_of(module: str) -> int | None:
+    """The rank of `module`'s layer (the longest listed prefix), None outside the project."""
+    parts = module.split(".")
+    for end in range(len(parts), 0, -1):
+        rank = RANK.get(".".join(parts[:end]))
+        if rank is not None:
+            return rank
+    return None
+
+
+def imported_modules(source: str, filename: str) -> Iterator[tuple[int, str]]:
+    """(line, full dotted module) of every absolute import, lazy ones included."""
+    for node in ast.walk(ast.parse(source, filename)):
+        if isinstance(node, ast.Import):
+            yield from ((node.lineno, alias.name) for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            # `from hevhil import runner` imports hevhil.runner; `from hevhil.dbc import Dbc`
+            # names hevhil.dbc.Dbc, whose longest listed prefix is hevhil.dbc
+            yield from ((node.lineno, f"{node.module}.{alias.name}") for alias in node.names)
+        elif isinstance(node, ast.Call) and (target := _dynamic_import_target(node)):
+            yield node.lineno, target
+
+
+def layer_violations(root: Path = ROOT) -> list[str]:
+    """'file:line: X (layer) imports Y (a higher layer)' for every import that goes up."""
+    found = []
+    for package in ("hevhil", "plant_node", "ecu_node"):
+        for path in sorted((root / package).rglob("*.py")):
+            module = ".".join(path.relative_to(root).with_suffix("").parts)
+            module = module.removesuffix(".__init__").removesuffix(".__main__")
+            own = layer_of(module)
+            assert own is not None, f"{module} is in no layer: add it to LAYERS"
+            for line, imported in imported_modules(path.read_text(encoding="utf-8"), str(path)):
+                rank = layer_of(imported)
+                if rank is not None and rank > own:
+                    found.append(f"{path.relative_to(root)}:{line}: {module} imports {imported}")
+    return found
+
+
+def test_every_module_imports_only_its_layer_and_those_below() -> None:
+    assert layer_violations() == []
+
+
+@pytest.mark.parametrize(("source", "imported"), [
+    ("def late():\n    from hevhil.simulate import simulate\n", "hevhil.simulate.simulate"),
+    ("from hevhil import runner\n", "hevhil.runner"),
+    ("import hevhil.cli\n", "hevhil.cli"),
+])
+def test_the_layer_check_catches_a_node_that_imports_the_harness(
+        tmp_path: Path, source: str, imported: str) -> None:
+    for package in ("hevhil", "plant_node", "ecu_node"):
+        (tmp_path / package).mkdir()
+    (tmp_path / "plant_node" / "node.py").write_text(source, encoding="utf-8")
+    (line,) = layer_violations(tmp_path)
+    assert line.startswith("plant_node/node.py:") and line.endswith(f"imports {imported}")

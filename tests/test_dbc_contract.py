@@ -1,5 +1,5 @@
 """The DBC is the only contract between the nodes: two independent parsers must read it alike,
-and it must carry what DESIGN.md asks of every frame (E2E layout, cycle times, value tables)."""
+and it must carry what every frame needs (E2E layout, cycle times, value tables)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Encoder and Decoder against the project DBC (issue 6, items 2, 5, 6, 7 at frame level)."""
+"""Encoder and Decoder against the project DBC: saturation, E2E, counters, bad frames."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Bad input at the edges (issue 6, item 6 / test 12): one line naming what and where, exit
+"""Bad input at the edges: one line naming what and where, exit
 status 2, no traceback (unless --debug) — for `hevhil run`, `hevhil simulate` and both nodes."""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Faults on a running bench: a flood, junk and forged frames, replays and a masquerade from
-`hevhil inject`; in-line loss through --faults; a DBC mismatch (issue 6 tests 8, 9, 10, item 3).
+`hevhil inject`; in-line loss through --faults; a DBC mismatch.
 
 Each test runs the two nodes as real processes on a udp_multicast port of its own. Rates are
 measured where they matter, at the receivers: from each node's own frame log (--log), whose

@@ -1,4 +1,4 @@
-"""The ECU's safe state, its mode re-synchronisation and its step clock (issue 6, item 2)."""
+"""The ECU's safe state, its mode re-synchronisation and its step clock."""
 
 from __future__ import annotations
 

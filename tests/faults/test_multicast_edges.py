@@ -1,5 +1,5 @@
-"""udp_multicast at the edges: TTL 1 on the socket (issue 6, item 7), junk and forged
-datagrams on a real bus (test 10). Each test on a port of its own."""
+"""udp_multicast at the edges: TTL 1 on the socket, junk and forged datagrams on a real bus.
+Each test on a port of its own."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""kill -9 and restart of a node mid-run on the realtime clock (issue 6, item 5 / test 11).
+"""kill -9 and restart of a node mid-run on the realtime clock.
 
 The plant keeps its own time: it must reach its safe state within 3 ECU_Command cycles of the
 last valid frame (as its loop measured it, allowing its own measured lateness), resume when a

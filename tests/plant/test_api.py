@@ -48,7 +48,7 @@ def test_starts_in_ev_at_the_drive_cycle_speed(vehicle: VehicleConfig) -> None:
     plant = Plant(vehicle, initial_speed_kmh=20.0)
     m = plant.measurements()
     assert m["VehicleSpeed"] == pytest.approx(20.0)
-    assert m["MotorSpeed"] == pytest.approx(1170.0, abs=2.0)     # DESIGN: third gear
+    assert m["MotorSpeed"] == pytest.approx(1170.0, abs=2.0)     # docs/vehicle.md: third gear
     assert m["EngineSpeed"] == 0.0 and m["EngineOn"] == 0 and m["Gear"] == 3
     assert plant.state.clutch is ClutchState.UNLOCKED
     assert plant.state.theta_s > 0.0                             # shaft carries the road load
