@@ -193,7 +193,8 @@ class PlantNode:
         result: dict[str, Any] = {"node": "plant", "clock": clock, "case": case,
                                   "plant_steps": self.steps_done,
                                   "simulated_s": self.steps_done * self.loop.plant_dt,
-                                  "wall_s": self.wall_s}
+                                  "wall_s": self.wall_s,
+                                  "unconverged_events": self.plant.unconverged_events}
         if len(self.trace) > 1:
             # metrics.compute takes arrays, though its hint says sequences
             result["metrics"] = metrics.compute(arrays)  # type: ignore[arg-type]

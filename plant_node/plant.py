@@ -78,6 +78,7 @@ class Plant:
         self._k, self._dt, self._t_base = 0, 0.0, 0.0
         self._decays: dict[float, tuple[float, float, float]] = {}
         self._measured: dict[str, float] | None = None  # of the current state, once asked
+        self.unconverged_events = 0  # clutch events located short of their tolerance
 
     # ---- public API ----------------------------------------------------------------
     @property
@@ -263,23 +264,34 @@ class Plant:
 
     def _locate(self, g: Callable[[State, float], float], tol: float, dt: float,
                 y_end: State) -> float:
-        """Time into the step where g reaches zero (Illinois regula falsi on the step length)."""
-        a, fa = 0.0, g(self._y, 0.0)   # >= 0
-        b, fb = dt, g(y_end, dt)       # < 0
-        c, side = b, 0
-        for _ in range(_EVENT_ITER):
-            c = (a * fb - b * fa) / (fb - fa)
-            fc = g(self._rk4(self._y, 0.0, c)[0], c)
-            if abs(fc) < tol:
-                break
-            if fc > 0.0:
-                a, fa = c, fc
-                if side == 1:
-                    fb *= 0.5
-                side = 1
-            else:
-                b, fb = c, fc
-                if side == -1:
-                    fa *= 0.5
-                side = -1
-        return c
+        """Time into the step where g reaches zero; a search that does not converge within
+        `tol` still ends the step there (at the best estimate) and is counted."""
+        t, converged = locate_zero(lambda c: g(self._rk4(self._y, 0.0, c)[0], c),
+                                   g(self._y, 0.0), g(y_end, dt), dt, tol)
+        self.unconverged_events += not converged
+        return t
+
+
+def locate_zero(g: Callable[[float], float], g_start: float, g_end: float, dt: float,
+                tol: float, iterations: int = _EVENT_ITER) -> tuple[float, bool]:
+    """Where g crosses zero in [0, dt], given g(0) = g_start >= 0 > g(dt) = g_end: Illinois
+    regula falsi; (the point, whether |g| fell below `tol` within `iterations`)."""
+    a, fa = 0.0, g_start
+    b, fb = dt, g_end
+    c, side = b, 0
+    for _ in range(iterations):
+        c = (a * fb - b * fa) / (fb - fa)
+        fc = g(c)
+        if abs(fc) < tol:
+            return c, True
+        if fc > 0.0:
+            a, fa = c, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        else:
+            b, fb = c, fc
+            if side == -1:
+                fa *= 0.5
+            side = -1
+    return c, False

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from hevhil.clock import LatenessStats, Pacer, realtime_setup
+from hevhil.supervisor import Child
 
 MS = 1_000_000
 
@@ -70,6 +71,14 @@ def test_a_stall_is_an_overrun_and_the_grid_does_not_drift() -> None:
     assert pacer.deadline_ns(4) == 4 * MS and pacer.stats.samples[4] < 100_000
 
 
+def _say_realtime_setup() -> int:
+    print(realtime_setup())
+    return 0
+
+
 def test_realtime_setup_reports_in_one_line() -> None:
-    line = realtime_setup()
-    assert "\n" not in line and "SCHED_FIFO" in line and "timer slack" in line
+    # in a fork: the scheduling policy it asks for must not become the test process's own
+    child = Child("realtime_setup", target=_say_realtime_setup)
+    assert child.wait(30) == 0, child.tail()
+    (line,) = child.lines
+    assert "SCHED_FIFO" in line and "timer slack" in line

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from ecu_node.mode_manager import Mode, ModeInputs, ModeManager, ModeParams
+from ecu_node.mode_manager import CLUTCH_LOCKED, Mode, ModeInputs, ModeManager, ModeParams
+from hevhil.dbc import load_dbc
 
 P = ModeParams(v_on=20.0, hysteresis=3.0, idle_rpm=750.0, started_fraction=0.9,
                start_timeout=3.0, sync_time=0.2, slip_timeout=5.0, lock_blend=0.3,
@@ -74,6 +75,10 @@ def test_invalid_plant_data_forces_safe_then_ev() -> None:
 
 
 def test_modes_match_the_dbc_value_table() -> None:
-    assert [m.value for m in Mode] == list(range(7))
-    assert [m.name for m in Mode] == ["EV", "ENGINE_START", "SPEED_SYNC", "CLUTCH_SLIP",
-                                      "CLUTCH_LOCK", "HYBRID", "SAFE"]
+    """Mode and CLUTCH_LOCKED are the numbers the DBC's value tables give (the table's entries
+    beyond the signal's range, RESERVED, are no mode)."""
+    dbc = load_dbc()
+    highest = dbc.layout("ECU_Command").signal("DriveMode").maximum
+    table = {m.name: m.value for m in dbc.enum("DriveMode") if m.value <= highest}
+    assert {m.name: m.value for m in Mode} == table
+    assert CLUTCH_LOCKED == dbc.code("ClutchState", "LOCKED")

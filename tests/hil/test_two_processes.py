@@ -68,6 +68,33 @@ def test_full_lockstep_case_iii_equals_the_in_process_metrics(capsys) -> None:
         assert_same(result[key], reference[key])
 
 
+def _dbc_with_control_period(tmp_path: Path, ms: dict[str, int]) -> Path:
+    text = (ROOT / "dbc" / "hev_powertrain.dbc").read_text(encoding="utf-8")
+    for frame_id, cycle in ms.items():
+        text = text.replace(f'BA_ "GenMsgCycleTime" BO_ {frame_id} 2;',
+                            f'BA_ "GenMsgCycleTime" BO_ {frame_id} {cycle};')
+    path = tmp_path / "other.dbc"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_a_dbc_with_4_ms_control_steps_drives_both_loops_at_4_ms(capsys, tmp_path) -> None:
+    dbc = _dbc_with_control_period(tmp_path, {0xA0: 4, 0xB0: 4, 0xB1: 4})
+    result = run_json(capsys, "--clock", "lockstep", "--duration", "1", "--dbc", str(dbc))
+    assert result["plant_timing"]["steps"] == 1000  # 1 ms plant steps, as ever
+    assert result["ecu_timing"]["steps"] == 250 and result["ecu_timing"]["period_us"] == 4000
+    assert result["ecu_bus"]["messages"]["PLANT_Speeds"]["ok"] == 249  # plus the initial
+
+
+def test_a_dbc_whose_control_messages_disagree_is_refused_before_a_node_starts(
+        capsys, tmp_path) -> None:
+    dbc = _dbc_with_control_period(tmp_path, {0xA0: 4})  # ECU_Command only
+    assert hevhil_main(["run", "--clock", "lockstep", "--dbc", str(dbc)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("hevhil: error: ")
+    assert 'message "ECU_Command": GenMsgCycleTime 4 ms, but PLANT_Speeds has 2 ms' in err
+
+
 def test_short_realtime_run_tracks_the_speed_and_reports_timing(capsys) -> None:
     result = run_json(capsys, "--clock", "realtime", "--duration", "4")
     plant, ecu = result["plant_timing"], result["ecu_timing"]

@@ -9,7 +9,7 @@ from driving import changed, command, run, transition
 from hevhil.schemas.vehicle import VehicleConfig
 from plant_node.driveline import friction_coefficient
 from plant_node.params import params_from_config
-from plant_node.plant import Plant
+from plant_node.plant import Plant, locate_zero
 
 
 def record(plant: Plant) -> tuple[int, float, float, float]:
@@ -99,3 +99,25 @@ def test_long_slip_heats_the_lining_and_lowers_capacity(vehicle: VehicleConfig) 
     expected = (1 - k_mu * (last[0] - t_ref)) / (1 - k_mu * (first[0] - t_ref))
     assert last[1] / first[1] == pytest.approx(expected, rel=1e-6) and expected < 0.995
     assert all(r[2] == 1 for r in rows[100:])
+
+
+def test_the_event_search_converges_on_a_smooth_crossing() -> None:
+    t, converged = locate_zero(lambda t: 0.4e-3 - t, 0.4e-3, -0.6e-3, 1e-3, tol=1e-12)
+    assert converged and t == pytest.approx(0.4e-3, abs=1e-12)
+
+
+def test_an_event_search_that_cannot_converge_says_so_and_ends_at_the_crossing() -> None:
+    """A function that jumps across zero never gets within the tolerance: the search ends at
+    its last estimate, which brackets the jump, and reports that it did not converge."""
+    def jump(t: float) -> float:
+        return 1.0 if t < 0.3e-3 else -1.0
+
+    t, converged = locate_zero(jump, 1.0, -1.0, 1e-3, tol=1e-9, iterations=60)
+    assert not converged and t == pytest.approx(0.3e-3, abs=1e-6)
+
+
+def test_every_clutch_event_of_a_transition_is_located_within_its_tolerance(
+        vehicle: VehicleConfig) -> None:
+    plant = Plant(vehicle, initial_speed_kmh=20.0)
+    states = run(plant, transition, 8.0, lambda p: p.measurements()["ClutchState"])
+    assert {0, 1, 2} <= set(states) and plant.unconverged_events == 0

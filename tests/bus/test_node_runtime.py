@@ -1,0 +1,71 @@
+"""The node runtime's clock: cyclic frames on absolute deadlines, and the loop's period taken
+from the DBC, or the DBC refused when its control messages disagree."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from hevhil.dbc import load_dbc
+from hevhil.errors import DbcError
+from hevhil.nodes import Cyclic, LoopTiming
+
+MS = 1_000_000
+SHIPPED = Path(__file__).resolve().parents[2] / "dbc" / "hev_powertrain.dbc"
+
+
+def with_cycle_times(tmp_path: Path, **ms: int) -> Path:
+    """The shipped DBC with other GenMsgCycleTime values, by message name."""
+    dbc = load_dbc(SHIPPED)
+    text = SHIPPED.read_text(encoding="utf-8")
+    for name, cycle in ms.items():
+        frame_id, old = dbc.message(name).frame_id, dbc.cycle_ms[name]
+        line = f'BA_ "GenMsgCycleTime" BO_ {frame_id} {old};'
+        assert line in text
+        text = text.replace(line, f'BA_ "GenMsgCycleTime" BO_ {frame_id} {cycle};')
+    path = tmp_path / "other.dbc"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_a_cyclic_frame_is_due_on_its_grid() -> None:
+    cyclic = Cyclic(100 * MS)
+    due = [t for t in range(0, 350 * MS, MS) if cyclic.due(t)]
+    assert due == [0, 100 * MS, 200 * MS, 300 * MS]
+
+
+def test_after_a_stall_a_cyclic_frame_is_sent_once_and_stays_on_its_grid() -> None:
+    cyclic = Cyclic(100 * MS)
+    assert cyclic.due(0)
+    assert cyclic.due(350 * MS)  # three deadlines missed while stalled: one frame, no burst
+    assert not cyclic.due(351 * MS) and not cyclic.due(399 * MS)
+    assert cyclic.due(400 * MS)  # the next one on the grid, not 100 ms after the late one
+
+
+def test_the_loop_runs_at_the_dbc_control_period(tmp_path: Path) -> None:
+    shipped = LoopTiming.from_dbc(load_dbc(SHIPPED))
+    assert (shipped.control_ns, shipped.steps_per_control) == (2 * MS, 2)
+    slower = load_dbc(with_cycle_times(tmp_path, PLANT_Torques=4, PLANT_Speeds=4,
+                                       ECU_Command=4))
+    timing = LoopTiming.from_dbc(slower)
+    assert (timing.control_ns, timing.steps_per_control) == (4 * MS, 4)
+    assert timing.control_steps(1.0) == 250 and timing.step_time(250) == pytest.approx(1.0)
+    assert slower.control_steps("PLANT_Heartbeat") == 250
+
+
+def test_control_messages_that_disagree_are_refused_naming_both_cycle_times(
+        tmp_path: Path) -> None:
+    path = with_cycle_times(tmp_path, ECU_Command=4)
+    with pytest.raises(DbcError) as caught:
+        load_dbc(path)
+    text = str(caught.value)
+    assert text.startswith(f'{path}: message "ECU_Command": GenMsgCycleTime 4 ms, but '
+                           "PLANT_Speeds has 2 ms") and "\n" not in text
+
+
+def test_a_slow_message_off_the_control_grid_is_refused(tmp_path: Path) -> None:
+    path = with_cycle_times(tmp_path, PLANT_Status=101)
+    with pytest.raises(DbcError, match='"PLANT_Status": GenMsgCycleTime 101 ms is not a whole '
+                                       r"number of control steps \(PLANT_Speeds: 2 ms\)"):
+        load_dbc(path)
