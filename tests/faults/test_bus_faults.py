@@ -20,8 +20,9 @@ from hevhil.recording import read_log
 from hevhil.supervisor import Child
 
 START_S = 60
-ECU_COMMAND, PLANT_SPEEDS = 0xA0, 0xB1
-CYCLE_S = 0.002
+DBC = load_dbc()
+ECU_COMMAND, PLANT_SPEEDS = (DBC.message(n).frame_id for n in ("ECU_Command", "PLANT_Speeds"))
+CYCLE_S = DBC.control_period_ns / 1e9
 
 
 def bench(tmp_path: Path, port: int, duration: str, *extra: str) -> tuple[Child, Child]:

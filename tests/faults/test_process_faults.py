@@ -16,10 +16,11 @@ import pytest
 from procs import node, read
 
 from hevhil.bus import free_udp_port
+from hevhil.dbc import load_dbc
 from hevhil.recording import read_log
 from hevhil.supervisor import Child
 
-T_MS = 2.0  # ECU_Command cycle time
+T_MS = load_dbc().cycle_ms["ECU_Command"]
 PLANT_TICK_MS = 1.0
 START_S = 60  # generous start-up bound on a loaded machine
 pytestmark = pytest.mark.slow
@@ -63,7 +64,8 @@ def test_ecu_killed_plant_goes_safe_in_3_cycles_and_a_rejoined_ecu_completes_the
     rejoined = read(tmp_path / "ecu2.json")
     assert rejoined["safety"]["clock_resyncs"] == 1 and rejoined["control_steps"] == 6000
     frames = list(read_log(tmp_path / "ecu1.log"))  # the killed ECU's log is readable
-    assert sum(f.arbitration_id == 0xA0 for f in frames) > 500  # > 1 s of its commands
+    command_id = load_dbc().message("ECU_Command").frame_id
+    assert sum(f.arbitration_id == command_id for f in frames) > 500  # > 1 s of its commands
 
 
 def test_plant_killed_ecu_goes_safe_and_follows_a_restarted_plant(tmp_path: Path) -> None:

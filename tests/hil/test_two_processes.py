@@ -16,6 +16,7 @@ from hevhil import runner
 from hevhil.bus import free_udp_port
 from hevhil.cli import main as hevhil_main
 from hevhil.config import load_config
+from hevhil.dbc import CONTROL_MESSAGES, load_dbc
 from hevhil.paths import default_config_dir
 from hevhil.simulate import simulate
 from hevhil.supervisor import Child, module_argv
@@ -69,9 +70,11 @@ def test_full_lockstep_case_iii_equals_the_in_process_metrics(capsys) -> None:
 
 
 def _dbc_with_control_period(tmp_path: Path, ms: dict[str, int]) -> Path:
-    text = (ROOT / "dbc" / "hev_powertrain.dbc").read_text(encoding="utf-8")
-    for frame_id, cycle in ms.items():
-        text = text.replace(f'BA_ "GenMsgCycleTime" BO_ {frame_id} 2;',
+    shipped = ROOT / "dbc" / "hev_powertrain.dbc"
+    text, dbc = shipped.read_text(encoding="utf-8"), load_dbc(shipped)
+    for name, cycle in ms.items():
+        frame_id, old = dbc.message(name).frame_id, dbc.cycle_ms[name]
+        text = text.replace(f'BA_ "GenMsgCycleTime" BO_ {frame_id} {old};',
                             f'BA_ "GenMsgCycleTime" BO_ {frame_id} {cycle};')
     path = tmp_path / "other.dbc"
     path.write_text(text, encoding="utf-8")
@@ -79,7 +82,7 @@ def _dbc_with_control_period(tmp_path: Path, ms: dict[str, int]) -> Path:
 
 
 def test_a_dbc_with_4_ms_control_steps_drives_both_loops_at_4_ms(capsys, tmp_path) -> None:
-    dbc = _dbc_with_control_period(tmp_path, {0xA0: 4, 0xB0: 4, 0xB1: 4})
+    dbc = _dbc_with_control_period(tmp_path, dict.fromkeys(CONTROL_MESSAGES, 4))
     result = run_json(capsys, "--clock", "lockstep", "--duration", "1", "--dbc", str(dbc))
     assert result["plant_timing"]["steps"] == 1000  # 1 ms plant steps, as ever
     assert result["ecu_timing"]["steps"] == 250 and result["ecu_timing"]["period_us"] == 4000
@@ -88,7 +91,7 @@ def test_a_dbc_with_4_ms_control_steps_drives_both_loops_at_4_ms(capsys, tmp_pat
 
 def test_a_dbc_whose_control_messages_disagree_is_refused_before_a_node_starts(
         capsys, tmp_path) -> None:
-    dbc = _dbc_with_control_period(tmp_path, {0xA0: 4})  # ECU_Command only
+    dbc = _dbc_with_control_period(tmp_path, {"ECU_Command": 4})
     assert hevhil_main(["run", "--clock", "lockstep", "--dbc", str(dbc)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("hevhil: error: ")

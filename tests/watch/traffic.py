@@ -20,7 +20,7 @@ from hevhil.clock import Pacer
 from hevhil.codec import Encoder
 from hevhil.dbc import Dbc, load_dbc
 
-TICK_NS = 2_000_000
+TICK_NS = load_dbc().control_period_ns  # the shipped DBC's control step
 SIGNALS = {
     "PLANT_Torques": {"ClutchTorque": 120.5, "LoadTorque": 80.0, "VehicleAccel": 0.4},
     "PLANT_Speeds": {"EngineSpeed": 800.0, "MotorSpeed": 1170.0, "VehicleSpeed": 20.0,
@@ -45,8 +45,7 @@ def frames(dbc: Dbc, ticks: int) -> Iterator[tuple[int, can.Message]]:
     for k in range(ticks):
         for name in order:
             if k % (dbc.cycle_ns(name) // TICK_NS) == 0:
-                step = k % 256 if name in ("PLANT_Speeds", "ECU_Command") else None
-                yield k, encoders[name].encode(signals[name], step)
+                yield k, encoders[name].encode(signals[name], step=k)  # Step, where it has one
 
 
 def send_paced(bus: can.BusABC, dbc: Dbc, ticks: int) -> int:
