@@ -39,7 +39,7 @@ from hevhil.codec import Encoder
 from hevhil.config import load_config
 from hevhil.dbc import Dbc, load_dbc
 from hevhil.inbox import BusReader
-from hevhil.nodes import LoopTiming, Started
+from hevhil.nodes import LoopTiming, Started, heartbeat
 
 PERIOD_NS = 1_000_000
 
@@ -135,8 +135,7 @@ def plant_loop(recording: dict[str, Any], seconds: float) -> dict[str, Any]:
         return [next(answered)] if frame.arbitration_id == speeds_id else []
 
     bus = ReplayBus(answer)
-    bus.queue([Encoder(dbc, "ECU_Heartbeat").encode({"DbcHash": dbc.hash32,
-                                                     "ProtocolVersion": 1})])
+    bus.queue([Encoder(dbc, "ECU_Heartbeat").encode(heartbeat(dbc))])
     node = PlantNode(_started(dbc, bus), peer_timeout_s=1.0)  # it waits for that heartbeat
     pacer = TimedPacer(PERIOD_NS)
     try:

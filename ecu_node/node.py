@@ -31,12 +31,11 @@ from hevhil.codec import Decoder
 from hevhil.errors import ConfigError
 from hevhil.inject_plan import FaultHook
 from hevhil.node_cli import PeerLost
-from hevhil.nodes import Cyclic, DbcIdentity, Started, Transmitter, safe_command
+from hevhil.nodes import Cyclic, DbcIdentity, Started, Transmitter, heartbeat, safe_command
 
 log = logging.getLogger(__name__)
 
 NODE = "ECU"
-PROTOCOL_VERSION = 1
 IDLE_POLL_S = 0.05
 MISSING_END_STEPS = 50  # plant silent this close to the end: it finished, its last frames lost
 
@@ -179,8 +178,7 @@ class EcuNode:
             self._send_heartbeat()
 
     def _send_heartbeat(self) -> None:
-        self.tx.send("ECU_Heartbeat", {"DbcHash": self.io.dbc.hash32,
-                                     "ProtocolVersion": PROTOCOL_VERSION})
+        self.tx.send("ECU_Heartbeat", heartbeat(self.io.dbc))
 
     def summary(self, clock: str, case: str) -> dict[str, Any]:
         timing = self.timing.summary()

@@ -3,7 +3,7 @@
 `load_dbc()` returns a `Dbc`: the cantools database plus every protocol fact the nodes, the
 in-process link and the tools use, read from the file and nowhere restated:
 
-- the identity hash a node sends in its heartbeat;
+- the identity hash and the protocol version (VERSION) a node sends in its heartbeat;
 - per message its cycle time (`GenMsgCycleTime`), E2E data ID, sender and receivers, its
   application signals (all but CRC, AliveCounter and Step) and its bit layout
   (`hevhil.layout`: start, length, byte order, signedness, scale, offset, range, raw counts);
@@ -53,6 +53,7 @@ class Dbc:
     hash32: int
     cycle_ms: dict[str, int] = field(repr=False)
     data_id: dict[str, int] = field(repr=False)
+    protocol_version: int  # the number ending the DBC's VERSION line ("hevhil 1")
     layouts: dict[str, MessageLayout] = field(repr=False)
     enums: dict[str, type[enum.IntEnum]] = field(repr=False)
     counter_modulo: int
@@ -158,12 +159,21 @@ def load_dbc(path: Path | str | None = None) -> Dbc:
         cycle_ms[message.name], data_id[message.name] = _check_message(path, message)
     # The hash covers the bytes on disk, so two nodes agree only on the very same file.
     hash32 = int.from_bytes(hashlib.sha256(raw).digest()[:4], "big")
-    return Dbc(db, path, hash32, cycle_ms, data_id,
+    return Dbc(db, path, hash32, cycle_ms, data_id, protocol_version=_version(path, db.version),
                layouts={m.name: message_layout(m) for m in db.messages},
                enums=_value_tables(path, db.messages),
                counter_modulo=_modulo(path, db.messages, COUNTER),
                step_modulo=_modulo(path, db.messages, STEP),
                control_period_ns=_control_period_ms(path, db, cycle_ms) * NS_PER_MS)
+
+
+def _version(path: Path, version: str | None) -> int:
+    """The protocol version the heartbeats carry: the number ending the DBC's VERSION."""
+    words = (version or "").split()
+    if not words or not words[-1].isdigit():
+        raise DbcError(f'{path}: VERSION "{version or ""}": expected a name and a number '
+                       '(e.g. "hevhil 1"), the protocol version the heartbeats carry')
+    return int(words[-1])
 
 
 def _modulo(path: Path, messages: list[Message], name: str) -> int:

@@ -223,6 +223,11 @@ class DbcIdentity:
                 "peer": None if self.peer_hash is None else f"{self.peer_hash:08x}"}
 
 
+def heartbeat(dbc: Dbc) -> dict[str, float]:
+    """A node's heartbeat signals: the DBC's identity hash and its protocol version."""
+    return {"DbcHash": dbc.hash32, "ProtocolVersion": dbc.protocol_version}
+
+
 def safe_command(dbc: Dbc) -> dict[str, float]:
     """ECU_Command's safe values, what either node falls back to: every signal at zero (no
     torque, clutch open, no starter, no ignition) and DriveMode SAFE."""

@@ -29,14 +29,13 @@ from hevhil.codec import Decoder
 from hevhil.drive_cycle import DriveCycle
 from hevhil.inject_plan import FaultHook
 from hevhil.node_cli import PeerLost
-from hevhil.nodes import Cyclic, DbcIdentity, Started, Transmitter, safe_command
+from hevhil.nodes import Cyclic, DbcIdentity, Started, Transmitter, heartbeat, safe_command
 from hevhil.receiver import TIMEOUT_CYCLES
 from hevhil.trace import Trace
 from plant_node.plant import Plant
 from plant_node.safety import CommandGuard
 
 NODE = "PLANT"
-PROTOCOL_VERSION = 1
 PROGRESS_S = 1.0  # a progress line per simulated second
 
 log = logging.getLogger(__name__)
@@ -136,8 +135,7 @@ class PlantNode:
                 # beyond the DBC's range the encoder saturates them, and counts it
                 "Overruns": self.timing.overruns, "LatenessMax": self.timing.max_ns / 1e6})
         if self.heartbeat_due.due(sim_ns):
-            self.tx.send("PLANT_Heartbeat", {"DbcHash": self.io.dbc.hash32,
-                                           "ProtocolVersion": PROTOCOL_VERSION})
+            self.tx.send("PLANT_Heartbeat", heartbeat(self.io.dbc))
 
     def _await_command(self, j: int, now_ns: int) -> dict[str, float]:
         """The ECU_Command answering step j (lockstep); PeerLost if it does not come."""

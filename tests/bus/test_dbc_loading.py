@@ -84,3 +84,15 @@ def test_unknown_node_lists_the_valid_ones() -> None:
 def test_unknown_message_lists_the_valid_ones() -> None:
     with pytest.raises(DbcError, match='no message "ECU_Cmd".*ECU_Command'):
         load_dbc(DBC_PATH).message("ECU_Cmd")
+
+
+def test_the_protocol_version_is_the_number_ending_the_dbc_version() -> None:
+    assert load_dbc(DBC_PATH).protocol_version == 1  # VERSION "hevhil 1"
+
+
+def test_a_version_without_a_number_is_refused(tmp_path: Path) -> None:
+    broken = tmp_path / "noversion.dbc"
+    broken.write_text(DBC_PATH.read_text(encoding="utf-8").replace(
+        'VERSION "hevhil 1"', 'VERSION "hevhil"'), encoding="utf-8")
+    with pytest.raises(DbcError, match='VERSION "hevhil": expected a name and a number'):
+        load_dbc(broken)

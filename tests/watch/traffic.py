@@ -19,6 +19,7 @@ from hevhil.bus import add_bus_arguments, open_bus
 from hevhil.clock import Pacer
 from hevhil.codec import Encoder
 from hevhil.dbc import Dbc, load_dbc
+from hevhil.nodes import heartbeat
 
 TICK_NS = load_dbc().control_period_ns  # the shipped DBC's control step
 SIGNALS = {
@@ -38,8 +39,7 @@ def frames(dbc: Dbc, ticks: int) -> Iterator[tuple[int, can.Message]]:
     """(tick, frame) for `ticks` control steps; slow messages on their own cycle."""
     encoders = {m.name: Encoder(dbc, m.name) for m in dbc.db.messages}
     signals = dict(SIGNALS)
-    signals["PLANT_Heartbeat"] = signals["ECU_Heartbeat"] = {"DbcHash": dbc.hash32,
-                                                             "ProtocolVersion": 1}
+    signals["PLANT_Heartbeat"] = signals["ECU_Heartbeat"] = heartbeat(dbc)
     order = ("PLANT_Torques", "PLANT_Speeds", "ECU_Command", "PLANT_Status", "ECU_Status",
              "PLANT_Heartbeat", "ECU_Heartbeat")
     for k in range(ticks):
