@@ -150,11 +150,12 @@ def _run_args(argv: list[str]) -> argparse.Namespace:
     return build_parser().parse_args(["run", *argv])
 
 
-def _node_argv(argv: list[str], node: str, folder: Path) -> list[str]:
-    """What `hevhil run` passes to `node` for the run flags `argv`, with its summary file in
-    `folder`."""
-    port = private_port(_run_args(argv))
-    return [*forwarded(argv, port), "--summary", str(folder / f"{node}.json")]
+def _node_argvs(argv: list[str], folder: Path) -> dict[str, list[str]]:
+    """What `hevhil run` passes to each node for the run flags `argv` (one private port, if
+    any, for both), with the node's summary file in `folder`."""
+    shared = forwarded(argv, private_port(_run_args(argv)))
+    return {node: [*shared, "--summary", str(folder / f"{node}.json")]
+            for node in ("ecu_node", "plant_node")}
 
 
 def _forked(name: str, target: Callable[..., int | None], *args: Any,
@@ -268,9 +269,9 @@ def lockstep_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LockstepR
         procs["reference"] = _forked("reference", _reference, folder / "reference.json",
                                      duration, min(DECODE_STEPS, inject_after - 100))
         t0 = time.monotonic()
-        for node in ("ecu_node", "plant_node"):  # the ECU first, as `hevhil run` starts them
+        for node, node_argv in _node_argvs(argv, folder).items():  # the ECU first, as ever
             main = _ecu_main if node == "ecu_node" else _plant_main
-            procs[node] = _forked(node, main, _node_argv(argv, node, folder))
+            procs[node] = _forked(node, main, node_argv)
 
         speeds_id = dbc.message("PLANT_Speeds").frame_id
         steps = _frames_after(0, lambda m: _standard(m, speeds_id), count=inject_after)
@@ -465,9 +466,9 @@ def test_vcan0_down_mid_run_nodes_go_safe_and_resume(tmp_path: Path,
     procs: dict[str, Child] = {}
     try:
         capture.start()
-        for node in ("ecu_node", "plant_node"):
+        for node, node_argv in _node_argvs(argv, tmp_path).items():
             main = _ecu_main if node == "ecu_node" else _plant_main
-            procs[node] = _forked(node, main, _node_argv(argv, node, tmp_path))
+            procs[node] = _forked(node, main, node_argv)
         plant = procs["plant_node"]
         capture.wait_until(_frames_after(0, lambda m: _standard(m, ids["ECU_Command"])), WAIT_S,
                            "ECU_Command before the link goes down")
