@@ -1,6 +1,6 @@
-"""Child processes of the benchmarks (on `hevhil.supervisor`): the project's modules run with
-this checkout on the path, and each child's peak RSS read from the kernel (VmHWM in
-/proc/PID/status) while it runs.
+"""Child processes of the benchmarks (`hevhil.supervisor.Child`): the project's modules run
+with this checkout on the path, their output to a log file, and each child's peak RSS read
+from the kernel (VmHWM in /proc/PID/status) while it runs.
 
 Not wait4's ru_maxrss: Linux carries the parent's high-water mark across fork + exec into
 the child's ru_maxrss, so every child would report at least this (larger) process's peak.
@@ -11,12 +11,16 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from hevhil.supervisor import Child, Group, module_argv
+from hevhil.supervisor import POLL_S, Child, module_argv
 
 ROOT = Path(__file__).resolve().parents[1]
+
+__all__ = ["ROOT", "Child", "Finished", "finish_all", "module_argv", "peak_rss_mib",
+           "run_module", "start"]
 
 
 def child_env() -> dict[str, str]:
@@ -34,37 +38,28 @@ class Finished:
     output: str
 
 
-class Children:
-    """Benchmark children in one group, their output to log files, their VmHWM sampled."""
+def start(argv: Sequence[str], log: Path) -> Child:
+    """`argv` from the checkout, its output to `log` (and kept)."""
+    return Child(log.stem, argv, cwd=ROOT, env=child_env(), log=log)
 
-    def __init__(self) -> None:
-        self.group = Group()
-        self.peak_mib: dict[str, float] = {}
 
-    def start(self, name: str, module: str, args: list[str], log: Path) -> Child:
-        self.peak_mib[name] = 0.0
-        return self.group.start(name, module_argv(module, *args), cwd=ROOT, env=child_env(),
-                                log=log)
-
-    def _sample(self) -> None:
-        for name, child in self.group.children.items():
+def finish_all(children: Sequence[Child], timeout_s: float) -> list[Finished]:
+    """Wait for every child, sampling each one's VmHWM meanwhile; kill what outlives
+    `timeout_s`."""
+    peaks = [0.0] * len(children)
+    deadline = time.monotonic() + timeout_s
+    while any(child.poll() is None for child in children) and time.monotonic() < deadline:
+        for i, child in enumerate(children):
             if child.poll() is None:
-                self.peak_mib[name] = max(self.peak_mib[name], peak_rss_mib(child.pid))
-
-    def finish(self, timeout_s: float) -> dict[str, Finished]:
-        """Wait for all (one failing stops the rest), sampling them; kill what outlives
-        `timeout_s`."""
-        self.group.watch(timeout_s, on_poll=self._sample)
-        self.group.stop()
-        return {name: _finished(child, self.peak_mib[name])
-                for name, child in self.group.children.items()}
-
-
-def _finished(child: Child, peak_mib: float) -> Finished:
-    code = child.poll()
-    ended = child.ended if child.ended is not None else time.monotonic()
-    return Finished(-1 if code is None else code, peak_mib, ended - child.started,
-                    "\n".join(child.lines))
+                peaks[i] = max(peaks[i], peak_rss_mib(child.pid))
+        time.sleep(POLL_S)  # polling child processes, not waiting on a result
+    done = []
+    for child, peak in zip(children, peaks, strict=True):
+        code = child.kill()
+        ended = child.ended if child.ended is not None else time.monotonic()
+        done.append(Finished(-1 if code is None else code, peak, ended - child.started,
+                             "\n".join(child.lines)))
+    return done
 
 
 def peak_rss_mib(pid: int | str = "self") -> float:
@@ -80,6 +75,4 @@ def peak_rss_mib(pid: int | str = "self") -> float:
 
 
 def run_module(module: str, args: list[str], log: Path, timeout_s: float) -> Finished:
-    children = Children()
-    children.start(module, module, args, log)
-    return children.finish(timeout_s)[module]
+    return finish_all([start(module_argv(module, *args), log)], timeout_s)[0]

@@ -88,9 +88,11 @@ def load_config(folder: Path | str | None = None) -> Config:
         raise ConfigError(f"{base}: config folder not found")
     vehicle = load_model(base / "vehicle.yaml", VehicleConfig)
     scenario = load_model(base / "scenario.yaml", ScenarioConfig)
+    where = str(base / "controllers.yaml")
+    controller_gains = load_yaml(where, controllers.SCHEMA)
+    controllers.check(controller_gains, where)
     check_across_files(vehicle, scenario, str(base / "scenario.yaml"))
-    return Config(vehicle, scenario, load_yaml(base / "controllers.yaml", controllers.SCHEMA),
-                  base)
+    return Config(vehicle, scenario, controller_gains, base)
 
 
 def check_across_files(vehicle: VehicleConfig, scenario: ScenarioConfig, where: str) -> None:

@@ -149,8 +149,13 @@ def shown(value: float, signal: SignalLayout, dbc: Dbc) -> object:
     DBC scale has (9.200000000000001 -> 9.2)."""
     if signal.choices is not None and signal.name in dbc.enums:
         return dbc.enum(signal.name)(int(value)).name
+    return to_resolution(value, signal.scale)
+
+
+def to_resolution(value: object, scale: float) -> object:
+    """A scaled float rounded to the digits its DBC scale has (9.200000000000001 -> 9.2)."""
     if not isinstance(value, float):
         return value
-    scale = repr(signal.scale).rstrip("0")
-    digits = len(scale.split(".")[1]) if "." in scale else 0
-    return round(value, min(digits, 9))
+    digits = repr(float(scale)).rstrip("0")
+    places = len(digits.split(".")[1]) if "." in digits else 0
+    return round(value, min(places, 9))

@@ -7,8 +7,11 @@ the unit conversions are read here, never per step.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
+from hevhil.schema import checked
 from hevhil.schemas.vehicle import VehicleConfig
 from plant_node.units import rpm_to_rad_s
 
@@ -77,7 +80,11 @@ def effective_radius(outer: float, inner: float) -> float:
     return 2.0 / 3.0 * (outer**3 - inner**3) / (outer**2 - inner**2)
 
 
-def params_from_config(cfg: VehicleConfig) -> Params:
+def params_from_config(cfg: VehicleConfig | Mapping[str, Any]) -> Params:
+    """The plant's parameters from vehicle.yaml's model (a mapping of its sections, as some
+    callers still build one, is checked into that model first)."""
+    if not isinstance(cfg, VehicleConfig):
+        cfg = checked(VehicleConfig, dict(cfg), "the plant's vehicle")
     veh, road, eng, st = cfg.vehicle, cfg.road, cfg.engine, cfg.starter
     mot, cl, th, rip = cfg.motor, cfg.clutch, cfg.thermal, cfg.ripple
     gb, sh = cfg.gearbox, cfg.shaft

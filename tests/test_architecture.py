@@ -127,7 +127,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "can I/O and the contract": (
         "hevhil.bus", "hevhil.multicast_scope", "hevhil.udp_filter", "hevhil.inbox",
         "hevhil.dbc", "hevhil.layout", "hevhil.codec", "hevhil.receiver", "hevhil.recording",
-        "hevhil.busload", "hevhil.clock"),
+        "hevhil.busload", "hevhil.clock", "hevhil.uds"),
     "node runtime": ("hevhil.nodes", "hevhil.node_cli", "hevhil.drive_cycle",
                      "hevhil.inject_plan", "hevhil.trace", "hevhil.metrics"),
     "nodes": ("plant_node", "ecu_node"),
@@ -136,7 +136,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "tools": ("hevhil.cli", "hevhil.monitor", "hevhil.monitor_state", "hevhil.dump",
               "hevhil.inject", "hevhil.report", "hevhil.plots", "hevhil.paper",
               "hevhil.logtrace", "hevhil.sweep", "hevhil.sweep_plan", "hevhil.sweep_run",
-              "hevhil.sweep_report"),
+              "hevhil.sweep_report", "hevhil.diag", "hevhil.dashboard"),
 }
 RANK = {name: rank for rank, names in enumerate(LAYERS.values()) for name in names}
 

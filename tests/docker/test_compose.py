@@ -1,9 +1,10 @@
 """`docker compose up` for real: the image, both node containers, their results.
 
-Needs a Docker engine and compose v2 (.ci/docker-suite starts one); skipped
-otherwise. Offline CI builds from a local base image and wheel folder:
-HEVHIL_BASE_IMAGE (default python:3.12-slim) and HEVHIL_WHEELS (a folder inside
-the repository, passed as the Dockerfile's WHEELS).
+These build an image, so the plain test command does not run them: `.ci/docker-suite`
+does (it starts an engine with compose v2 and sets HEVHIL_DOCKER_TESTS=1); set it yourself
+to run them against your own engine. Offline CI builds from a local base image and wheel
+folder: HEVHIL_BASE_IMAGE (default python:3.12-slim) and HEVHIL_WHEELS (a folder inside the
+repository, passed as the Dockerfile's WHEELS).
 """
 
 from __future__ import annotations
@@ -29,8 +30,14 @@ BUILD_TIMEOUT_S = 600
 RUN_TIMEOUT_S = 180
 
 
+OPT_IN = "HEVHIL_DOCKER_TESTS"
+
+
 def _engine_problem() -> str | None:
     """Why docker compose cannot be used here, or None when it can."""
+    if os.environ.get(OPT_IN) != "1":
+        return (f"they build an image and start containers: .ci/docker-suite runs them "
+                f"(or set {OPT_IN}=1 with a Docker engine and compose v2)")
     if shutil.which("docker") is None:
         return "no docker command on PATH"
     for cmd in (["docker", "info"], ["docker", "compose", "version"]):
@@ -45,8 +52,7 @@ def _engine_problem() -> str | None:
 
 ENGINE_PROBLEM = _engine_problem()
 needs_engine = pytest.mark.skipif(
-    ENGINE_PROBLEM is not None,
-    reason=f"no Docker engine with compose v2 reachable: {ENGINE_PROBLEM}")
+    ENGINE_PROBLEM is not None, reason=f"docker tests not run: {ENGINE_PROBLEM}")
 
 
 @pytest.fixture(scope="module")
@@ -163,3 +169,35 @@ def test_compose_up_runs_case_iii(image: str, compose_env: dict[str, str], tmp_p
         assert ids & set(sent_by[peer].values()), f"no {peer} frame in {name}.log"
     plant = json.loads((runs / "plant_node.json").read_text())
     assert plant["simulated_s"] == pytest.approx(DURATION_S), "the plant ended early"
+
+
+@needs_engine
+def test_compose_dashboard_profile_is_published_on_the_hosts_loopback(
+        image: str, compose_env: dict[str, str], tmp_path: Path) -> None:
+    import socket
+    import time
+    import urllib.request
+
+    with socket.socket() as probe:  # a free TCP port on the host for the published page
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    env = dict(compose_env, HEVHIL_DASHBOARD_PORT=str(port), HEVHIL_RUNS=str(tmp_path),
+               HEVHIL_PORT=str(40000 + uuid.uuid4().int % 20000))
+    try:
+        up = _compose(env, "--profile", "dashboard", "up", "--no-build", "-d", "dashboard",
+                      timeout=RUN_TIMEOUT_S)
+        assert up.returncode == 0, up.stderr
+        deadline, view = time.monotonic() + 60, None
+        while view is None and time.monotonic() < deadline:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/view", timeout=5) as r:
+                    view = json.loads(r.read())
+            except OSError:
+                time.sleep(0.5)  # polling a container that is still starting
+        assert view is not None, "the dashboard never answered on the host's loopback"
+        assert "interface=eth0" in view["bus"]
+        logs = _compose(env, "--profile", "dashboard", "logs", "dashboard", timeout=60).stdout
+        assert "warning: serving on 0.0.0.0:8050" in logs
+    finally:
+        _compose(env, "--profile", "dashboard", "down", "--volumes", "--remove-orphans",
+                 timeout=120)
