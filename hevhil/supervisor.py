@@ -151,22 +151,27 @@ class Child:
                                 f"no {text!r}")
         return next(line for line in lines if text in line)
 
-    def signal(self, signum: int) -> None:
+    def signal(self, signum: int, group: bool = False) -> None:
+        """`signum` to the child, or with `group` to the process group it leads."""
         with contextlib.suppress(ProcessLookupError):
-            os.kill(self.pid, signum)
+            if group:
+                os.killpg(self.pid, signum)
+            else:
+                os.kill(self.pid, signum)
 
-    def stop(self, grace_s: float = GRACE_S) -> int | None:
-        """SIGTERM, then SIGKILL after `grace_s`; its exit status (None if it would not die)."""
+    def stop(self, grace_s: float = GRACE_S, group: bool = False) -> int | None:
+        """SIGTERM, then SIGKILL after `grace_s` (with `group`: to the group it leads); its exit
+        status (None if it would not die)."""
         if self.poll() is None:
-            self.signal(signal.SIGTERM)
+            self.signal(signal.SIGTERM, group)
             with contextlib.suppress(TimeoutError):
                 return self.wait(grace_s)
-        return self.kill()
+        return self.kill(group)
 
-    def kill(self) -> int | None:
+    def kill(self, group: bool = False) -> int | None:
         """SIGKILL (if it still runs); its exit status once reaped (None if it would not die)."""
         if self.poll() is None:
-            self.signal(signal.SIGKILL)
+            self.signal(signal.SIGKILL, group)
         with contextlib.suppress(TimeoutError):
             return self.wait(KILL_WAIT_S)
         return None

@@ -15,19 +15,16 @@ from __future__ import annotations
 import argparse
 import os
 import secrets
-import signal
-import subprocess
-import sys
 import threading
 from collections import deque
 from pathlib import Path
-from typing import IO
 
 from hevhil import bus as hbus
 from hevhil.dbc import Dbc, load_dbc
 from hevhil.errors import HevhilError
 from hevhil.inject_plan import load_plan
 from hevhil.node_cli import CLOCKS
+from hevhil.supervisor import Child, module_argv
 
 GRACE_S = 5.0
 OUTPUT_LINES = 40
@@ -82,7 +79,7 @@ class RunControl:
     def __init__(self, flags: list[str], plans: dict[str, Path], dbc_path: Path) -> None:
         self.flags, self.plans, self.dbc_path = flags, plans, dbc_path
         self.cases = load_dbc(dbc_path).cases
-        self.procs: list[subprocess.Popen] = []
+        self.procs: list[Child] = []
         self.output: deque[str] = deque(maxlen=OUTPUT_LINES)
         self.asked: dict[str, object] = {}
         self._lock = threading.Lock()
@@ -118,14 +115,7 @@ class RunControl:
         """SIGTERM to each child's process group (`hevhil run` stops its nodes), then SIGKILL."""
         with self._lock:
             for proc in self.procs:
-                if proc.poll() is None:
-                    _signal_group(proc.pid, signal.SIGTERM)
-            for proc in self.procs:
-                try:
-                    proc.wait(GRACE_S)
-                except subprocess.TimeoutExpired:
-                    _signal_group(proc.pid, signal.SIGKILL)
-                    proc.wait()
+                proc.stop(GRACE_S, group=True)
 
     def status(self) -> dict[str, object]:
         codes = [p.poll() for p in self.procs]
@@ -135,22 +125,6 @@ class RunControl:
                 "cases": list(self.cases), "clocks": list(CLOCKS)}
 
     def _spawn(self, argv: list[str]) -> None:
-        proc = subprocess.Popen([sys.executable, "-m", "hevhil.cli", *argv],
-                                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True, start_new_session=True)
-        self.procs.append(proc)
-        threading.Thread(target=self._relay, args=(proc.stdout,), daemon=True).start()
-
-    def _relay(self, stream: IO[str] | None) -> None:
-        if stream is None:
-            return
-        with stream:
-            for line in stream:
-                self.output.append(line.rstrip("\n"))
-
-
-def _signal_group(pid: int, signum: int) -> None:
-    try:
-        os.killpg(pid, signum)
-    except ProcessLookupError:
-        pass
+        # each child leads a process group of its own, so a stop reaches `hevhil run`'s nodes
+        self.procs.append(Child(argv[0], module_argv("hevhil.cli", *argv), group=0,
+                                stdin_path=Path(os.devnull), on_line=self.output.append))

@@ -1,0 +1,25 @@
+"""The dashboard's run control without a browser: it starts `hevhil run` as children of its own
+(the shared supervisor), relays their lines, and a stop ends the run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hevhil.bus import free_udp_port
+from hevhil.dashboard.control import RunControl
+from hevhil.dbc import load_dbc
+
+WAIT_S = 60.0
+
+
+def test_a_run_started_from_the_page_relays_its_lines_and_stops() -> None:
+    flags = ["-i", "udp_multicast", "--bus-kwargs", f"port={free_udp_port()}"]
+    control = RunControl(flags, {}, Path(load_dbc().path))
+    control.start("III", "lockstep", 600.0, None)
+    (run,) = control.procs
+    run.wait_for("plant: t=1 s", WAIT_S)  # both nodes up and stepping
+    assert control.running() and control.status()["running"]
+    control.stop()
+    status = control.status()
+    assert not status["running"] and status["exit"][0] is not None
+    assert any(line.startswith("plant: bus udp_multicast") for line in status["output"])
