@@ -11,7 +11,7 @@ consecutive frames); and the floor, one CAN frame echoed by a child with python-
 from __future__ import annotations
 
 import argparse
-import subprocess
+import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -19,10 +19,13 @@ from typing import Any
 
 import can
 
+from benchmarks.procs import ROOT, child_env
 from benchmarks.stats import summarise_ns
 from hevhil.bus import free_udp_port, open_bus
+from hevhil.supervisor import Child, module_argv
 from hevhil.uds.catalog import PHYSICAL_REQUEST_ID, RESPONSE_ID, SERVER_RECEIVE_IDS
 
+READY_S = 60.0  # a child's start-up, bounded
 ONE_DID = [0xFD02]
 THIRTEEN_DIDS = [0xF195, 0xF18C, 0xFD00, 0xFD01, 0xFD02, 0xFD03, 0xFD04, 0xFD05, 0xFD06,
                  0xFD07, 0xFD10, 0xFD11, 0xFD20]
@@ -45,8 +48,9 @@ def _serve(port: int) -> None:
     diag.live.publish(LiveValues(1.0, 2, 3, 20.0, -1.0, 10.0, 50.0, 300.0, 0, False))
     bus, _ = open_bus(_bus_args(port), SERVER_RECEIVE_IDS)
     diag.start_thread(bus)
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})  # taken below, not fatal
     print("ready", flush=True)
-    sys.stdin.read()  # until the parent closes our stdin
+    signal.sigwait({signal.SIGTERM})  # until the parent stops us
     diag.stop()
     bus.shutdown()
 
@@ -59,21 +63,16 @@ def _echo(port: int) -> None:
     bus.shutdown()
 
 
-def _child(mode: str, port: int) -> subprocess.Popen[str]:
-    child = subprocess.Popen([sys.executable, "-m", "benchmarks.uds_roundtrip", mode,
-                              str(port)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                             text=True)
-    assert child.stdout is not None and child.stdout.readline().strip() == "ready"
+def _child(mode: str, port: int) -> Child:
+    child = Child(mode, module_argv("benchmarks.uds_roundtrip", mode, str(port)), cwd=ROOT,
+                  env=child_env())
+    child.wait_for("ready", READY_S)
     return child
 
 
-def _stop(child: subprocess.Popen[str]) -> None:
-    """Close the child's stdin (the server's signal to stop), end it, close its pipes."""
-    assert child.stdin is not None and child.stdout is not None
-    child.stdin.close()
-    child.terminate()
-    child.wait()
-    child.stdout.close()
+def _stop(child: Child) -> None:
+    """SIGTERM (the server's signal to stop, once it has stopped its thread), then SIGKILL."""
+    child.stop()
 
 
 def _timed(call: Callable[[], object], n: int) -> dict[str, float]:
