@@ -27,7 +27,7 @@ from bokeh.server.server import Server
 from hevhil.bus import add_bus_arguments, open_bus
 from hevhil.dashboard.live import LiveState
 from hevhil.dashboard.server import UPDATE_HZ, Listener
-from hevhil.dashboard.timeline import COLUMNS, CONTROL_S, HISTORY_S, ROW_STEPS
+from hevhil.dashboard.timeline import COLUMNS, HISTORY_S, ROW_STEPS
 from hevhil.dbc import load_dbc
 
 PLOTS = (("EngineSpeed", "MotorSpeed", "EngineSpeedTarget"),
@@ -44,7 +44,7 @@ requestAnimationFrame(() => requestAnimationFrame(() =>
 
 
 def make_app(state: LiveState, lock: threading.Lock):
-    rollover = round(HISTORY_S / (ROW_STEPS * CONTROL_S))
+    rollover = round(HISTORY_S / (ROW_STEPS * load_dbc().control_period_ns / 1e9))
 
     def app(doc) -> None:
         rows = ColumnDataSource({c: [] for c in COLUMNS})

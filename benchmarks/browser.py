@@ -1,5 +1,5 @@
 """Debian's Chromium driven by Playwright, as the browser tests and the dashboard benchmark
-use it: no browser download, flags for a closed network (ENVIRONMENT.md), root-safe.
+use it: no browser download, flags for a closed network, root-safe.
 
 Playwright starts Chromium with a fresh temporary profile (--user-data-dir) of its own and
 adds --headless; the flags below keep it from calling out (background networking, component

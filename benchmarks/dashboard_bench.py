@@ -15,13 +15,14 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import time
 import urllib.request
 from pathlib import Path
 
 from benchmarks import browser, machine
 from benchmarks.hil import bus_flags
-from benchmarks.procs import Child, finish_all, module_argv
+from benchmarks.procs import Child, finish_all, module_argv, start
 from benchmarks.stats import percentile, ratio, summarise_ns
 from hevhil.bus import free_udp_port
 
@@ -59,16 +60,16 @@ def descendants(pid: int, name: str) -> list[int]:
     return found
 
 
-def wait_in_log(log: Path, pattern: str, child: Child) -> re.Match:
-    deadline = time.monotonic() + WAIT_S
-    while time.monotonic() < deadline:
-        found = re.search(pattern, log.read_text(encoding="utf-8", errors="replace"))
-        if found:
-            return found
-        if child.poll() is not None:
-            break
-        time.sleep(0.05)  # polling a child's log file
-    raise RuntimeError(f"no {pattern!r} in {log} within {WAIT_S:g} s")
+def wait_in_log(child: Child, pattern: str) -> re.Match[str]:
+    """The first match of `pattern` in a line of the child's output (waited on, bounded)."""
+    found: list[re.Match[str]] = []
+
+    def seen(lines: list[str]) -> bool:
+        found[:] = [m for m in map(re.compile(pattern).search, lines) if m][:1]
+        return bool(found)
+
+    child.wait_until(seen, WAIT_S, f"no {pattern!r}")
+    return found[0]
 
 
 def dashboard_argv(port: int) -> list[str]:
@@ -77,10 +78,10 @@ def dashboard_argv(port: int) -> list[str]:
 
 def on_phase(playwright, argv: list[str], phase_s: float, log: Path) -> dict:
     """Start the server `argv` and a page on it, measure for `phase_s`, close both."""
-    dash = Child(argv, log)
+    dash = start(argv, log)
     chromium = browser.launch(playwright)
     try:
-        url = wait_in_log(log, r"serving (http://\S+)", dash).group(1)
+        url = wait_in_log(dash, r"serving (http://\S+)").group(1)
         page = chromium.new_page()
         weights: list[int] = []
         page.on("response", lambda r: weights.append(_body_size(r)))
@@ -89,18 +90,17 @@ def on_phase(playwright, argv: list[str], phase_s: float, log: Path) -> dict:
                                "window.dashboard.latency.length", timeout=WAIT_S * 1000)
         chrome = descendants(os.getpid(), "chrom")
         started = time.monotonic_ns()
-        cpu0 = cpu_s(dash.proc.pid), sum(cpu_s(p) for p in chrome)
+        cpu0 = cpu_s(dash.pid), sum(cpu_s(p) for p in chrome)
         updates0 = page.evaluate("window.dashboard.updates")
         page.evaluate("window.dashboard.latency = []")
         time.sleep(phase_s)  # the measurement window itself
         ended = time.monotonic_ns()
-        cpu1 = cpu_s(dash.proc.pid), sum(cpu_s(p) for p in chrome)
+        cpu1 = cpu_s(dash.pid), sum(cpu_s(p) for p in chrome)
         updates, latency = page.evaluate("[window.dashboard.updates, window.dashboard.latency]")
         frames_per_s = _frames_per_s(url)
     finally:
         chromium.close()
         dash.kill()
-        dash.finish(30)
     wall = (ended - started) / 1e9
     ordered = sorted(x * 1e3 for x in latency)
     return {"window_ns": (started, ended), "dashboard_cpu_pct": 100 * (cpu1[0] - cpu0[0]) / wall,
@@ -132,8 +132,8 @@ def realtime_pair(port: int, seconds: float, workdir: Path) -> tuple[Child, Chil
     flags = [*bus_flags(port), "--clock", "realtime", "--case", "III",
              "--duration", f"{seconds:g}"]
     samples_file = workdir / "dashboard-plant-samples.json"
-    ecu = Child(module_argv("ecu_node", *flags), workdir / "dashboard-ecu.log")
-    plant = Child(module_argv("benchmarks.plant_probe", *flags, "--probe-out",
+    ecu = start(module_argv("ecu_node", *flags), workdir / "dashboard-ecu.log")
+    plant = start(module_argv("benchmarks.plant_probe", *flags, "--probe-out",
                               str(workdir / "dashboard-probe.json"), "--samples-out",
                               str(samples_file)), workdir / "dashboard-plant.log")
     return plant, ecu, samples_file
@@ -150,7 +150,7 @@ def run(phase_s: float, workdir: Path) -> dict:
     windows: dict[str, list[tuple[int, int]]] = {"off": [], "on": []}
     opened: list[dict] = []
     try:
-        wait_in_log(plant.log, r"plant: t=1 s", plant)  # the loop is running
+        plant.wait_for("plant: t=1 s", WAIT_S)  # the loop is running
         with sync_playwright() as playwright:
             for index, phase in enumerate(PHASES):
                 if phase == "on":
@@ -162,8 +162,8 @@ def run(phase_s: float, workdir: Path) -> dict:
                     time.sleep(phase_s)  # the measurement window: nothing else runs
                     windows["off"].append((started, time.monotonic_ns()))
         alive = plant.poll() is None  # the run must have outlasted the phases
-        plant.proc.terminate()  # SIGTERM: the probe writes its samples as it stops
-        ecu.proc.terminate()
+        plant.signal(signal.SIGTERM)  # the probe writes its samples as it stops
+        ecu.signal(signal.SIGTERM)
         done_plant, _ = finish_all([plant, ecu], 60)
     finally:
         plant.kill()

@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 from benchmarks import browser
-from benchmarks.dashboard_bench import dashboard_argv, on_phase, realtime_pair, wait_in_log
+from benchmarks.dashboard_bench import WAIT_S, dashboard_argv, on_phase, realtime_pair
 from benchmarks.hil import bus_flags
 from benchmarks.procs import finish_all, module_argv
 from hevhil.bus import free_udp_port
@@ -45,7 +45,7 @@ def measure(seconds: float, out: Path) -> dict:
                                            str(free_tcp_port()), *bus_flags(port))}
     result = {}
     try:
-        wait_in_log(plant.log, r"plant: t=1 s", plant)
+        plant.wait_for("plant: t=1 s", WAIT_S)
         with sync_playwright() as playwright:
             for index, (name, argv) in enumerate(servers.items()):
                 figures = on_phase(playwright, argv, seconds, out / f"choice-{index}.log")

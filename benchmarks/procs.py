@@ -1,5 +1,6 @@
-"""Child processes of the benchmarks: the project's modules run with this checkout on the
-path, and each child's peak RSS read from the kernel (VmHWM in /proc/PID/status).
+"""Child processes of the benchmarks (`hevhil.supervisor.Child`): the project's modules run
+with this checkout on the path, their output to a log file, and each child's peak RSS read
+from the kernel (VmHWM in /proc/PID/status) while it runs.
 
 Not wait4's ru_maxrss: Linux carries the parent's high-water mark across fork + exec into
 the child's ru_maxrss, so every child would report at least this (larger) process's peak.
@@ -9,17 +10,17 @@ VmHWM belongs to the child's own address space, made fresh by exec.
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from hevhil.supervisor import POLL_S, Child, module_argv
+
 ROOT = Path(__file__).resolve().parents[1]
 
-
-def module_argv(module: str, *args: str) -> list[str]:
-    return [sys.executable, "-m", module, *args]
+__all__ = ["ROOT", "Child", "Finished", "finish_all", "module_argv", "peak_rss_mib",
+           "run_module", "start"]
 
 
 def child_env() -> dict[str, str]:
@@ -37,55 +38,28 @@ class Finished:
     output: str
 
 
-class Child:
-    """A started child; `finish()` reaps it with wait4 to read its own peak RSS."""
-
-    def __init__(self, argv: list[str], log: Path) -> None:
-        self.log = log
-        self._out = log.open("w", encoding="utf-8")
-        self.started = time.perf_counter()
-        self.proc = subprocess.Popen(argv, stdout=self._out, stderr=subprocess.STDOUT,
-                                     env=child_env(), cwd=ROOT)
-
-        self.peak_mib = 0.0
-        self.done: Finished | None = None
-
-    def poll(self) -> Finished | None:
-        """Sample the child's VmHWM; reap it (once) if it has exited."""
-        if self.done is None:
-            self.peak_mib = max(self.peak_mib, peak_rss_mib(self.proc.pid))
-            pid, status = os.waitpid(self.proc.pid, os.WNOHANG)
-            if pid:
-                self._reap(status)
-        return self.done
-
-    def _reap(self, status: int) -> None:
-        self.proc.returncode = os.waitstatus_to_exitcode(status)
-        self._out.close()
-        self.done = Finished(self.proc.returncode, self.peak_mib,
-                             time.perf_counter() - self.started,
-                             self.log.read_text(encoding="utf-8", errors="replace"))
-
-    def finish(self, timeout_s: float) -> Finished:
-        return finish_all([self], timeout_s)[0]
-
-    def kill(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
+def start(argv: Sequence[str], log: Path) -> Child:
+    """`argv` from the checkout, its output to `log` (and kept)."""
+    return Child(log.stem, argv, cwd=ROOT, env=child_env(), log=log)
 
 
-def finish_all(children: list[Child], timeout_s: float) -> list[Finished]:
-    """Wait for every child, sampling all of them meanwhile; kill what outlives `timeout_s`."""
+def finish_all(children: Sequence[Child], timeout_s: float) -> list[Finished]:
+    """Wait for every child, sampling each one's VmHWM meanwhile; kill what outlives
+    `timeout_s`."""
+    peaks = [0.0] * len(children)
     deadline = time.monotonic() + timeout_s
-    while any([c.poll() is None for c in children]):  # a list: poll (sample) every child
-        if time.monotonic() > deadline:
-            for child in children:
-                if child.done is None:
-                    child.proc.kill()
-                    child._reap(os.waitpid(child.proc.pid, 0)[1])
-            break
-        time.sleep(0.02)  # polling child processes, not waiting on a result
-    return [c.done for c in children]  # type: ignore[misc]
+    while any(child.poll() is None for child in children) and time.monotonic() < deadline:
+        for i, child in enumerate(children):
+            if child.poll() is None:
+                peaks[i] = max(peaks[i], peak_rss_mib(child.pid))
+        time.sleep(POLL_S)  # polling child processes, not waiting on a result
+    done = []
+    for child, peak in zip(children, peaks, strict=True):
+        code = child.kill()
+        ended = child.ended if child.ended is not None else time.monotonic()
+        done.append(Finished(-1 if code is None else code, peak, ended - child.started,
+                             "\n".join(child.lines)))
+    return done
 
 
 def peak_rss_mib(pid: int | str = "self") -> float:
@@ -101,4 +75,4 @@ def peak_rss_mib(pid: int | str = "self") -> float:
 
 
 def run_module(module: str, args: list[str], log: Path, timeout_s: float) -> Finished:
-    return Child(module_argv(module, *args), log).finish(timeout_s)
+    return finish_all([start(module_argv(module, *args), log)], timeout_s)[0]

@@ -11,17 +11,21 @@ consecutive frames); and the floor, one CAN frame echoed by a child with python-
 from __future__ import annotations
 
 import argparse
-import subprocess
+import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import can
 
+from benchmarks.procs import ROOT, child_env
 from benchmarks.stats import summarise_ns
 from hevhil.bus import free_udp_port, open_bus
+from hevhil.supervisor import Child, module_argv
 from hevhil.uds.catalog import PHYSICAL_REQUEST_ID, RESPONSE_ID, SERVER_RECEIVE_IDS
 
+READY_S = 60.0  # a child's start-up, bounded
 ONE_DID = [0xFD02]
 THIRTEEN_DIDS = [0xF195, 0xF18C, 0xFD00, 0xFD01, 0xFD02, 0xFD03, 0xFD04, 0xFD05, 0xFD06,
                  0xFD07, 0xFD10, 0xFD11, 0xFD20]
@@ -44,8 +48,9 @@ def _serve(port: int) -> None:
     diag.live.publish(LiveValues(1.0, 2, 3, 20.0, -1.0, 10.0, 50.0, 300.0, 0, False))
     bus, _ = open_bus(_bus_args(port), SERVER_RECEIVE_IDS)
     diag.start_thread(bus)
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})  # taken below, not fatal
     print("ready", flush=True)
-    sys.stdin.read()  # until the parent closes our stdin
+    signal.sigwait({signal.SIGTERM})  # until the parent stops us
     diag.stop()
     bus.shutdown()
 
@@ -58,21 +63,16 @@ def _echo(port: int) -> None:
     bus.shutdown()
 
 
-def _child(mode: str, port: int) -> subprocess.Popen[str]:
-    child = subprocess.Popen([sys.executable, "-m", "benchmarks.uds_roundtrip", mode,
-                              str(port)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                             text=True)
-    assert child.stdout is not None and child.stdout.readline().strip() == "ready"
+def _child(mode: str, port: int) -> Child:
+    child = Child(mode, module_argv("benchmarks.uds_roundtrip", mode, str(port)), cwd=ROOT,
+                  env=child_env())
+    child.wait_for("ready", READY_S)
     return child
 
 
-def _stop(child: subprocess.Popen[str]) -> None:
-    """Close the child's stdin (the server's signal to stop), end it, close its pipes."""
-    assert child.stdin is not None and child.stdout is not None
-    child.stdin.close()
-    child.terminate()
-    child.wait()
-    child.stdout.close()
+def _stop(child: Child) -> None:
+    """SIGTERM (the server's signal to stop, once it has stopped its thread), then SIGKILL."""
+    child.stop()
 
 
 def _timed(call: Callable[[], object], n: int) -> dict[str, float]:
@@ -114,7 +114,7 @@ def measure(n: int) -> list[str]:
                             rxid=RESPONSE_ID)
     stack = isotp.NotifierBasedCanStack(bus, notifier, address=address,
                                         params={"tx_padding": 0xCC, "blocksize": 0})
-    codecs = {did: udsoncan.DidCodec(">B") for did in (0xFD01, 0xFD02)}
+    codecs: dict[int | str, Any] = {did: udsoncan.DidCodec(">B") for did in (0xFD01, 0xFD02)}
     codecs.update({did: udsoncan.AsciiCodec(20) for did in (0xF195, 0xF18C)})
     codecs.update({did: udsoncan.DidCodec(">H") for did in (0xFD11,)})
     codecs.update({did: udsoncan.DidCodec(">i" if did == 0xFD03 else ">I")

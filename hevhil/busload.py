@@ -17,6 +17,7 @@ total and says how many such requests per second fit inside the budget.
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ from pathlib import Path
 
 import cantools
 
+from hevhil import console
 from hevhil.errors import DbcError
 from hevhil.paths import default_dbc_path
 from hevhil.uds.catalog import PHYSICAL_REQUEST_ID, RESPONSE_ID
@@ -31,6 +33,7 @@ from hevhil.uds.catalog import PHYSICAL_REQUEST_ID, RESPONSE_ID
 BUDGET = 0.40  # the share of the bus the project allows itself, worst case
 UDS_RATE = 50.0  # requests/s: a tester polling live values at 50 Hz
 
+log = logging.getLogger(__name__)
 _STUFFABLE_HEADER_BITS = {False: 34, True: 54}  # SOF..CRC without data, by is_extended
 _UNSTUFFED_TAIL_BITS = 13  # CRC delimiter, ACK slot + delimiter, EOF (7), interframe space (3)
 
@@ -165,14 +168,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("dbc", nargs="?", type=Path, default=default_dbc_path(),
                         help="DBC file (default: the shipped one, %(default)s)")
     parser.add_argument("--bitrate", type=int, help="bit/s (default: the DBC's Baudrate)")
+    console.add_verbosity_arguments(parser)
     parser.add_argument("--uds-rate", type=float, default=UDS_RATE, metavar="R",
                         help="diagnostic requests/s to budget (default: %(default)g)")
     args = parser.parse_args(argv)
+    console.setup("hevhil.busload", console.verbosity(args))
     try:
         db = cantools.database.load_file(args.dbc)
+        if not isinstance(db, cantools.database.can.Database):
+            raise BusLoadError("not a CAN database")
         print(render(bus_load(db, args.bitrate), args.uds_rate))
     except (OSError, BusLoadError, cantools.database.UnsupportedDatabaseFormatError) as error:
-        print(f"hevhil.busload: {args.dbc}: {error}", file=sys.stderr)
+        log.error("%s: %s", args.dbc, error)
         return 2
     return 0
 

@@ -24,17 +24,15 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Mapping
+from typing import cast
 
 import can
 from cantools.database.can import Message, Signal
 
-from hevhil.dbc import Dbc
+from hevhil.dbc import COUNTER, CRC, PROTOCOL_SIGNALS, STEP, Dbc
 from hevhil.errors import HevhilError
-from hevhil.receiver import COUNTER_MODULO, MessageState
-
-COUNTER, CRC, STEP = "AliveCounter", "CRC", "Step"
-STEP_MODULO = 256
-_PROTOCOL_SIGNALS = {COUNTER, CRC, STEP}
+from hevhil.layout import MessageLayout
+from hevhil.receiver import MessageState
 
 
 def _crc8_table(poly: int = 0x2F) -> tuple[int, ...]:
@@ -70,9 +68,12 @@ class Encoder:
         self.message: Message = dbc.message(message_name)
         self.data_id = dbc.data_id[message_name]
         self.counter = 0
-        self.saturated: Counter = Counter()
-        self._has_step = any(s.name == STEP for s in self.message.signals)
-        self._app_signals = [s for s in self.message.signals if s.name not in _PROTOCOL_SIGNALS]
+        self.saturated: Counter[str] = Counter()
+        self._has_step = dbc.has_step(message_name)
+        self._counter_modulo, self._step_modulo = dbc.counter_modulo, dbc.step_modulo
+        app = dbc.app_signals(message_name)
+        self._app_signals = [s for s in self.message.signals if s.name in app]
+        self._range = {s.name: (s.minimum, s.maximum) for s in dbc.layout(message_name).signals}
 
     @property
     def signal_names(self) -> list[str]:
@@ -87,10 +88,10 @@ class Encoder:
         if self._has_step:
             if step is None:
                 raise EncodeError(f'message "{self.message.name}" needs a Step, got None')
-            values[STEP] = step % STEP_MODULO
+            values[STEP] = step % self._step_modulo
         data = bytearray(self.message.encode(values, strict=False))  # checked in _value
         data[0] = profile2_crc(data, self.data_id)
-        self.counter = (self.counter + 1) % COUNTER_MODULO
+        self.counter = (self.counter + 1) % self._counter_modulo
         return can.Message(arbitration_id=self.message.frame_id, data=data,
                            is_extended_id=False, dlc=self.message.length)
 
@@ -103,7 +104,7 @@ class Encoder:
         if not math.isfinite(value):
             raise EncodeError(f'Expected signal "{signal.name}" in message "{name}" to be '
                               f"finite, but got {value}.")
-        low, high = float(signal.minimum), float(signal.maximum)
+        low, high = self._range[signal.name]
         if not low <= value <= high:
             self.saturated[signal.name] += 1
             value = min(max(value, low), high)
@@ -111,19 +112,26 @@ class Encoder:
 
 
 class Decoder:
-    """Receives the messages of one node: checks every frame and keeps per-message state."""
+    """The one frame pipeline: every frame a node or a tool judges goes through `decode`.
 
-    def __init__(self, dbc: Dbc, node: str, start_ns: int = 0) -> None:
+    `node` names the receiver: it accepts the messages the DBC has it receive and counts its
+    own as "own_frame". Without a node (the monitor, a log being read) every DBC message is
+    accepted. Either way each frame gets the same checks and per-message state."""
+
+    def __init__(self, dbc: Dbc, node: str | None = None, start_ns: int = 0) -> None:
         self.node = node
-        self.ignored: Counter = Counter()
-        self._own = {m.frame_id for m in dbc.sent_by(node)}
-        self._messages = {m.frame_id: m for m in dbc.received_by(node)}
+        self.ignored: Counter[str] = Counter()
+        received = dbc.db.messages if node is None else dbc.received_by(node)
+        self._own = set() if node is None else {m.frame_id for m in dbc.sent_by(node)}
+        self._messages = {m.frame_id: m for m in received}
         self._data_id = {m.frame_id: dbc.data_id[m.name] for m in self._messages.values()}
-        self.states = {m.name: MessageState(m.name, dbc.cycle_ns(m.name), start_ns)
+        self.states = {m.name: MessageState(m.name, dbc.cycle_ns(m.name), dbc.counter_modulo,
+                                            start_ns)
                        for m in self._messages.values()}
         self.last: dict[str, dict[str, float]] = {}
         # Per-message signal facts hoisted out of the per-frame checks (same arithmetic).
-        self._checks = {m.name: _signal_checks(m) for m in self._messages.values()}
+        self._checks = {m.name: _signal_checks(m, dbc.layout(m.name))
+                        for m in self._messages.values()}
 
     @property
     def receive_ids(self) -> list[int]:
@@ -143,7 +151,7 @@ class Decoder:
         if len(data) < 2 or data[0] != profile2_crc(data, self._data_id[msg.arbitration_id]):
             state.on_reject("crc", now_ns)
             return None
-        raw = message.decode(data, decode_choices=False, scaling=False)
+        raw = _raw_counts(message, data)
         values, problem = _checked_physical(self._checks[message.name], raw)
         if problem is not None:
             state.on_reject(problem, now_ns)
@@ -179,24 +187,39 @@ class Decoder:
         return None
 
 
-_Check = tuple[str, frozenset | None, float, float, float, float]
+_Check = tuple[str, frozenset[int] | None, float, float, float, float]
 
 
-def _signal_checks(message: Message) -> list[_Check]:
-    """(name, value table or None, scale, offset, low, high) per signal, as _raw_problem uses."""
-    checks = []
-    for signal in message.signals:
-        table = (frozenset(signal.choices) if signal.choices and
-                 signal.name not in _PROTOCOL_SIGNALS else None)
-        half_step = abs(float(signal.scale)) / 2
+def _raw_counts(message: Message, data: bytes) -> Mapping[str, int]:
+    """cantools' decode of a frame into raw counts (no scaling, no value-table names)."""
+    return cast(Mapping[str, int], signal_values(message, data, scaling=False))
+
+
+def signal_values(message: Message, data: bytes, scaling: bool = True) -> dict[str, float]:
+    """cantools' decode of a payload, numbers only (value-table entries as their number);
+    no check at all: for a frame being changed on purpose (fault injection)."""
+    decoded = message.decode(data, decode_choices=False, scaling=scaling)
+    # numbers, with decode_choices off, for a message without multiplexing (none in the DBC)
+    return cast(dict[str, float], decoded)
+
+
+def _signal_checks(message: Message, layout: MessageLayout) -> list[_Check]:
+    """(name, value table or None, scale, offset, low, high) per signal: a range end plus half
+    a raw step still rounds to the end, so it is in range. Scale and offset are cantools'
+    own (an integer scale keeps integer values integers)."""
+    checks: list[_Check] = []
+    for signal, laid in zip(message.signals, layout.signals, strict=True):
+        table = laid.choices if signal.name not in PROTOCOL_SIGNALS else None
+        half_step = abs(laid.scale) / 2
         checks.append((signal.name, table, signal.scale, signal.offset,
-                       float(signal.minimum) - half_step, float(signal.maximum) + half_step))
+                       laid.minimum - half_step, laid.maximum + half_step))
     return checks
 
 
 def _checked_physical(checks: list[_Check], raw: Mapping[str, float]
                       ) -> tuple[dict[str, float], str | None]:
-    """_raw_problem and _physical of every signal in one pass (the decode hot path)."""
+    """Physical values, or the first problem ('value_table', 'range'), in one pass (raw is
+    cantools' decode with scaling=False: whole counts). An integer scale keeps an int."""
     values: dict[str, float] = {}
     for name, table, scale, offset, low, high in checks:
         value = int(raw[name])
@@ -206,32 +229,8 @@ def _checked_physical(checks: list[_Check], raw: Mapping[str, float]
         physical = int(physical) if isinstance(physical, int) else float(physical)
         if not low <= physical <= high:
             return values, "range"
-        # the stored value is _physical(raw), which differs from the checked one only
-        # when cantools hands back a non-int raw (it does not with scaling=False)
-        raw_value = raw[name]
-        if raw_value is not value and raw_value != value:
-            physical = raw_value * scale + offset
-            physical = int(physical) if isinstance(physical, int) else float(physical)
         values[name] = physical
     return values, None
-
-
-def _raw_problem(message: Message, raw: Mapping[str, float]) -> str | None:
-    """'range' or 'value_table' when a raw value is outside the DBC's promise, else None."""
-    for signal in message.signals:
-        value = int(raw[signal.name])
-        if signal.choices and signal.name not in _PROTOCOL_SIGNALS and value not in signal.choices:
-            return "value_table"
-        physical = _physical(signal, value)
-        half_step = abs(float(signal.scale)) / 2
-        if not float(signal.minimum) - half_step <= physical <= float(signal.maximum) + half_step:
-            return "range"
-    return None
-
-
-def _physical(signal: Signal, raw: float) -> float:
-    value = raw * signal.scale + signal.offset
-    return int(value) if isinstance(value, int) else float(value)
 
 
 def roundtrip(encoder: Encoder, decoder: Decoder, signals: Mapping[str, float],

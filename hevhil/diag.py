@@ -26,7 +26,7 @@ from typing import Any
 from hevhil.bus import add_bus_arguments, open_bus
 from hevhil.dbc import load_dbc
 from hevhil.errors import ConfigError, HevhilError
-from hevhil.nodes import seconds
+from hevhil.node_cli import seconds
 from hevhil.uds import dtcs
 from hevhil.uds.catalog import (
     ISOTP_PARAMS,
@@ -70,11 +70,13 @@ def _mask(text: str) -> int:
     return value
 
 
-def _options(parser: argparse.ArgumentParser) -> None:
+def _options(parser: argparse.ArgumentParser, given_only: bool = False) -> None:
+    """The tester's options; `given_only`: each defaults to "not given" (argparse.SUPPRESS)."""
     add_bus_arguments(parser)
     parser.add_argument("--dbc", metavar="FILE", help="the ECU's DBC (default: the shipped one)")
-    parser.add_argument("--timeout", type=seconds, default=2.0, metavar="S",
-                        help="wait this long for each answer (default: %(default)s)")
+    parser.add_argument("--timeout", type=seconds, metavar="S",
+                        default=argparse.SUPPRESS if given_only else 2.0,
+                        help="wait this long for each answer (default: 2.0)")
     parser.add_argument("--json", action="store_true", help="print the answers as JSON")
     add_secret_argument(parser)
 
@@ -84,10 +86,8 @@ def add_diag_arguments(parser: argparse.ArgumentParser) -> None:
     # The same options after the action too: python-can's --bus-kwargs takes every word up
     # to the next flag, so `--bus-kwargs port=N read F195` would swallow the action. There
     # they default to "not given", so they never undo one given before the action.
-    again = argparse.ArgumentParser(add_help=False)
-    _options(again)
-    for option in again._actions:
-        option.default = argparse.SUPPRESS
+    again = argparse.ArgumentParser(add_help=False, argument_default=argparse.SUPPRESS)
+    _options(again, given_only=True)
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     add = functools.partial(actions.add_parser, parents=[again])
     dtc = add("read-dtc", help="DTCs by status mask, with snapshots")
@@ -106,7 +106,7 @@ def add_diag_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _codecs(udsoncan: Any, catalog: Catalog) -> dict[int, Any]:
-    class Codec(udsoncan.DidCodec):  # type: ignore[misc]  # the catalog's coding, for udsoncan
+    class Codec(udsoncan.DidCodec):  # the catalog's coding, for udsoncan
         def __init__(self, did: Did) -> None:
             self.did = did
 

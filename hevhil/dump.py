@@ -17,6 +17,7 @@ three spaces, [DLC], then " XX" per byte after one more space. `--decode` append
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import time
 from typing import TextIO
@@ -27,6 +28,8 @@ from cantools.database.can import Message
 
 from hevhil.bus import add_bus_arguments, open_bus, resolve
 from hevhil.dbc import load_dbc
+
+log = logging.getLogger(__name__)
 
 
 class CandumpFormatter:
@@ -73,6 +76,7 @@ def decoded(db: cantools.database.can.Database, msg: can.Message) -> str:
         values = message.decode(bytes(msg.data), decode_choices=True)
     except Exception as exc:  # noqa: BLE001 - bus input: a bad frame is printed, never fatal
         return f" :: {message.name}: cannot decode: {exc}"
+    assert isinstance(values, dict)  # no multiplexed messages in a hevhil DBC
     signals = {s.name: s for s in message.signals}
     parts = []
     for name, value in values.items():
@@ -116,13 +120,13 @@ def run_dump(args: argparse.Namespace) -> int:
     db = load_dbc(args.dbc).db if args.decode else None
     ifname = args.ifname or str(resolve(args)["channel"])
     bus, description = open_bus(args)
-    print(f"hevhil dump: {description}", file=sys.stderr)
+    log.info("%s", description)
     try:
         dump(bus, CandumpFormatter(ifname), sys.stdout, db=db, duration_s=args.duration,
              count=args.count)
     except BrokenPipeError:
         # `hevhil dump | head` closed the pipe: stop quietly, as candump does.
-        sys.stdout = None  # type: ignore[assignment]
+        sys.stdout = None
     finally:
         bus.shutdown()
     return 0

@@ -20,6 +20,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from hevhil.schemas.vehicle import VehicleConfig
 from plant_node.clutch import ClutchState, merge_speeds
 from plant_node.driveline import (
     AUX_NAMES,
@@ -60,7 +61,8 @@ class PlantState:
 class Plant:
     """Engine - dry clutch - motor - AMT - final drive - compliant shaft - wheels - road."""
 
-    def __init__(self, vehicle: Mapping[str, Any], initial_speed_kmh: float = 0.0) -> None:
+    def __init__(self, vehicle: VehicleConfig | Mapping[str, Any],
+                 initial_speed_kmh: float = 0.0) -> None:
         p = self.p = params_from_config(vehicle)
         self._rates = make_rates(p)
         v0 = kmh_to_m_s(initial_speed_kmh)
@@ -78,6 +80,7 @@ class Plant:
         self._k, self._dt, self._t_base = 0, 0.0, 0.0
         self._decays: dict[float, tuple[float, float, float]] = {}
         self._measured: dict[str, float] | None = None  # of the current state, once asked
+        self.unconverged_events = 0  # clutch events located short of their tolerance
 
     # ---- public API ----------------------------------------------------------------
     @property
@@ -87,7 +90,8 @@ class Plant:
 
     @property
     def state(self) -> PlantState:
-        return PlantState(*self._y, *self._act, clutch=self._mode)
+        engine, motor, force = self._act
+        return PlantState(*self._y, engine, motor, force, clutch=self._mode)
 
     def step(self, commands: Mapping[str, float], dt: float, slope: float = 0.0) -> None:
         """Advance by dt [s] holding the commands; slope [rad], positive uphill."""
@@ -217,9 +221,9 @@ class Plant:
     def _lock_or_slip(self, u: Inputs) -> None:
         """Speeds have met: lock if the torque fits, else slip the way the torque pushes."""
         if self._lock_margin(self._y, u) >= 0.0:
-            we, wm, *rest = self._y
+            we, wm, ww, theta_s, theta_e, lining = self._y
             w, loss = merge_speeds(we, wm, self.p)
-            self._y = (w, w, *rest)
+            self._y = (w, w, ww, theta_s, theta_e, lining)
             self._work[_CLUTCH_LOSS] += loss
             self._mode, self._sign = LOCKED, 0.0
         else:
@@ -262,23 +266,34 @@ class Plant:
 
     def _locate(self, g: Callable[[State, float], float], tol: float, dt: float,
                 y_end: State) -> float:
-        """Time into the step where g reaches zero (Illinois regula falsi on the step length)."""
-        a, fa = 0.0, g(self._y, 0.0)   # >= 0
-        b, fb = dt, g(y_end, dt)       # < 0
-        c, side = b, 0
-        for _ in range(_EVENT_ITER):
-            c = (a * fb - b * fa) / (fb - fa)
-            fc = g(self._rk4(self._y, 0.0, c)[0], c)
-            if abs(fc) < tol:
-                break
-            if fc > 0.0:
-                a, fa = c, fc
-                if side == 1:
-                    fb *= 0.5
-                side = 1
-            else:
-                b, fb = c, fc
-                if side == -1:
-                    fa *= 0.5
-                side = -1
-        return c
+        """Time into the step where g reaches zero; a search that does not converge within
+        `tol` still ends the step there (at the best estimate) and is counted."""
+        t, converged = locate_zero(lambda c: g(self._rk4(self._y, 0.0, c)[0], c),
+                                   g(self._y, 0.0), g(y_end, dt), dt, tol)
+        self.unconverged_events += not converged
+        return t
+
+
+def locate_zero(g: Callable[[float], float], g_start: float, g_end: float, dt: float,
+                tol: float, iterations: int = _EVENT_ITER) -> tuple[float, bool]:
+    """Where g crosses zero in [0, dt], given g(0) = g_start >= 0 > g(dt) = g_end: Illinois
+    regula falsi; (the point, whether |g| fell below `tol` within `iterations`)."""
+    a, fa = 0.0, g_start
+    b, fb = dt, g_end
+    c, side = b, 0
+    for _ in range(iterations):
+        c = (a * fb - b * fa) / (fb - fa)
+        fc = g(c)
+        if abs(fc) < tol:
+            return c, True
+        if fc > 0.0:
+            a, fa = c, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        else:
+            b, fb = c, fc
+            if side == -1:
+                fa *= 0.5
+            side = -1
+    return c, False

@@ -119,7 +119,7 @@ class UdsServer:
             response, kind = bytes([NEGATIVE, sid, refused.code]), refused.code.name
             if functional and refused.code in SUPPRESSED_WHEN_FUNCTIONAL:
                 response, kind = None, "suppressed"
-        except Exception:  # a bug must not silence the ECU: the standard's catch-all answer
+        except Exception:  # noqa: BLE001 - a bug must not silence the ECU: the standard's answer
             response, kind = bytes([NEGATIVE, sid, Nrc.GENERAL_REJECT]), "internal_error"
         self.counts[kind] += 1
         self._last_request = now  # S3 restarts when a request has been answered

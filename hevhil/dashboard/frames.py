@@ -1,11 +1,10 @@
 """The dashboard's one door to the project's frame judging: every frame is checked as the node
 that receives it checks it, by the nodes' own code.
 
-Today that code is `hevhil.codec.Decoder` (kind, DLC, E2E profile-2 CRC, raw range, value
-table, then the alive counter through `hevhil.receiver.MessageState`). A Decoder takes one
-node's view, so the dashboard holds one per DBC node: the ECU's judges the plant's frames and
-the plant's the ECU's. Issue 13 replaces this with one frame pipeline; only this module
-changes then: the rest of the dashboard sees `judge()`, `state()` and `ignored`.
+That code is `hevhil.codec.Decoder`, the one frame pipeline (kind, DLC, E2E profile-2 CRC,
+range, value table, then the alive counter through `hevhil.receiver.MessageState`), here
+without a node: it takes every DBC message. The rest of the dashboard sees `judge()`,
+`state()` and `ignored`.
 """
 
 from __future__ import annotations
@@ -30,18 +29,12 @@ class Verdict:
 
 
 class FrameJudge:
-    """Judges every frame of the DBC, whichever node sent it."""
+    """Judges every frame of the DBC, whichever node sent it (the nodes' own frame pipeline,
+    `Decoder` without a node)."""
 
     def __init__(self, dbc: Dbc, start_ns: int) -> None:
-        self._by_id: dict[int, Decoder] = {}
-        self._names: dict[int, str] = {}
-        self._decoders = [Decoder(dbc, node, start_ns) for node in dbc.nodes]
-        for decoder in self._decoders:
-            for name, state in decoder.states.items():
-                frame_id = dbc.message(name).frame_id
-                self._by_id.setdefault(frame_id, decoder)
-                self._names.setdefault(frame_id, state.name)
-        self._unknown: Counter = Counter()
+        self._decoder = Decoder(dbc, start_ns=start_ns)
+        self._names = {dbc.message(name).frame_id: name for name in self._decoder.states}
 
     @property
     def messages(self) -> list[str]:
@@ -50,26 +43,15 @@ class FrameJudge:
 
     def judge(self, msg: can.Message, now_ns: int) -> Verdict:
         """Check one frame at `now_ns` (the frame's own receive time)."""
-        decoder = self._by_id.get(msg.arbitration_id)
-        if decoder is None:
-            self._unknown["unknown_id"] += 1
-            return Verdict(None, None)
-        values = decoder.decode(msg, now_ns)
-        name = self._names[msg.arbitration_id]
-        return Verdict(None if msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame
-                       else name, values)
+        values = self._decoder.decode(msg, now_ns)
+        known = not (msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame)
+        return Verdict(self._names.get(msg.arbitration_id) if known else None, values)
 
     def state(self, message: str) -> MessageState:
         """The receiver state (counters, last good time, validity) of one message."""
-        for decoder in self._decoders:
-            if message in decoder.states:
-                return decoder.states[message]
-        raise KeyError(message)
+        return self._decoder.states[message]
 
     @property
-    def ignored(self) -> Counter:
+    def ignored(self) -> Counter[str]:
         """Frames that are no DBC message at all, by kind (unknown_id, extended_id, ...)."""
-        total = Counter(self._unknown)
-        for decoder in self._decoders:
-            total.update({k: v for k, v in decoder.ignored.items() if k != "own_frame"})
-        return total
+        return Counter(self._decoder.ignored)

@@ -26,7 +26,6 @@ from hevhil.monitor_state import to_resolution
 
 WINDOW_NS = 1_000_000_000  # rates over the last second
 SILENCE_NS = 1_500_000_000  # this long without a frame: say why, and a new run follows
-SAFE_MODE = 6  # DriveModeTable's SAFE
 EVENTS = 200
 
 # Flags the bus carries today, (message, signal) -> what the page calls them. The node events
@@ -50,8 +49,9 @@ class LiveState:
         # nodes' receivers count a peer that is late to start as a timeout), and the counters
         # on the page are this run's.
         self.judge = FrameJudge(dbc, start_ns)
+        self._safe_mode = dbc.code("DriveMode", "SAFE")
         self._judged = False
-        self.timeline = Timeline(drive_cycle)
+        self.timeline = Timeline(dbc, drive_cycle)
         self.start_ns = start_ns
         self.frames = 0
         self.bus_errors = 0
@@ -167,7 +167,7 @@ class LiveState:
             "ecu": {"lateness_max_ms": None,  # ECU_Status carries no lateness today
                     "overruns": v("ECU_Status", "Overruns"), "flags": self._raised("ECU_Status"),
                     "drive_mode": self.signal_texts_of("ECU_Command", "DriveMode"),
-                    "safe": None if mode is None else int(mode) == SAFE_MODE,
+                    "safe": None if mode is None else int(mode) == self._safe_mode,
                     "case": self.signal_texts_of("ECU_Status", "Case"),
                     "dbc_same": None if ecu_hash is None else ecu_hash == self.dbc.hash32}}
 
@@ -199,7 +199,7 @@ def signal_text(signal: Signal, value: float | None) -> str:
         return "-"
     if signal.choices and int(value) in signal.choices:
         return str(signal.choices[int(value)])
-    return str(to_resolution(value, signal))
+    return str(to_resolution(value, float(signal.scale)))
 
 
 def silence_reason(state: LiveState, silent_s: float) -> str:

@@ -26,15 +26,15 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Sequence
 
-from ecu_node.safety import StepClock
+from ecu_node.safety import StepClock, StepPhase
+from hevhil.dbc import Dbc
+from hevhil.drive_cycle import target_speed_kmh
 from hevhil.metrics import JERK_CUTOFF_HZ, butterworth2
-from hevhil.simulate import target_speed_kmh
 
-CONTROL_S = 0.002  # the DBC's PLANT_Speeds cycle time: one Step
-ROW_STEPS = 5
+ROW_STEPS = 5  # control steps per row (10 ms with the shipped DBC's 2 ms)
 HISTORY_S = 30.0
 PACE_WINDOW_NS = 1_000_000_000
-RESTART_STEPS = 500  # a count that jumps by more than 1 s (or goes back) is a new time base
+RESTART_S = 1.0  # a count that jumps by more than this (or goes back) is a new time base
 
 # column -> (message, signal) it is read from; t, TargetSpeed and Jerk are worked out here.
 SOURCES: dict[str, tuple[str, str]] = {
@@ -55,8 +55,9 @@ COLUMNS = ("t", *SOURCES, "TargetSpeed", "Jerk")
 class JerkFilter:
     """d/dt of the low-passed acceleration, one sample per control step."""
 
-    def __init__(self) -> None:
-        self.b, self.a = butterworth2(CONTROL_S, JERK_CUTOFF_HZ)
+    def __init__(self, control_s: float) -> None:
+        self.control_s = control_s  # the DBC's control period: one Step
+        self.b, self.a = butterworth2(control_s, JERK_CUTOFF_HZ)
         self._x: tuple[float, float] | None = None
         self._y = (0.0, 0.0)
         self._k: int | None = None
@@ -69,7 +70,7 @@ class JerkFilter:
         (b0, b1, b2), (a1, a2) = self.b, self.a
         (x1, x2), (y1, y2) = self._x, self._y
         y = b0 * accel + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2
-        jerk = (y - y1) / (CONTROL_S * (k - self._k))
+        jerk = (y - y1) / (self.control_s * (k - self._k))
         self._x, self._y, self._k = (accel, x1), (y, y1), k
         return jerk
 
@@ -78,32 +79,36 @@ class Timeline:
     """Rows of COLUMNS, the last HISTORY_S seconds; `seq` counts every row ever appended and
     `run` every new time base, so a client asks for what it has not seen yet."""
 
-    def __init__(self, drive_cycle: Sequence[Sequence[float]] | None = None) -> None:
+    def __init__(self, dbc: Dbc, drive_cycle: Sequence[Sequence[float]] | None = None) -> None:
         self.drive_cycle = [(float(t), float(v)) for t, v in drive_cycle] if drive_cycle \
             else None
+        self.control_s = dbc.control_period_ns / 1e9
+        self.phase = StepPhase(dbc.step_modulo, dbc.control_steps("PLANT_Heartbeat"),
+                               dbc.control_period_ns)
+        self.restart_steps = round(RESTART_S / self.control_s)
         self.rows: deque[list[float | None]] = deque(
-            maxlen=round(HISTORY_S / (ROW_STEPS * CONTROL_S)))
+            maxlen=round(HISTORY_S / (ROW_STEPS * self.control_s)))
         self.seq = 0
         self.run = 0
         self.reset()
 
     def reset(self) -> None:
         """A new run (or a corrected time base): forget the rows and the step count."""
-        self.clock = StepClock(synchronised=True, realtime=True)
+        self.clock = StepClock(self.phase, synchronised=True, realtime=True)
         self.latest: dict[str, float] = {}
         self.rows.clear()
         self.run += 1
         self.k: int | None = None
         self._last_k: int | None = None  # the last k known, kept while not synchronised
         self._row_k: int | None = None
-        self._jerk = JerkFilter()
+        self._jerk = JerkFilter(self.control_s)
         self._peak: float | None = None
         self._steps: deque[tuple[int, int]] = deque()  # (arrival ns, k) of the last second
 
     @property
     def t(self) -> float | None:
         """The run's time at the latest PLANT_Speeds [s], None while unknown."""
-        return None if self.k is None else self.k * CONTROL_S
+        return None if self.k is None else self.k * self.control_s
 
     def pace(self) -> float | None:
         """Simulated seconds per wall second over the last second (a lockstep run plays
@@ -111,7 +116,7 @@ class Timeline:
         if len(self._steps) < 2 or self._steps[-1][0] == self._steps[0][0]:
             return None
         (t0, k0), (t1, k1) = self._steps[0], self._steps[-1]
-        return (k1 - k0) * CONTROL_S / ((t1 - t0) / 1e9)
+        return (k1 - k0) * self.control_s / ((t1 - t0) / 1e9)
 
     def on_values(self, message: str, values: dict[str, float], arrival_ns: int) -> None:
         """A frame that passed every check."""
@@ -132,7 +137,7 @@ class Timeline:
         if k is None:
             self.k = None  # not synchronised (yet): no time axis
             return
-        if self._last_k is not None and not 0 < k - self._last_k <= RESTART_STEPS:
+        if self._last_k is not None and not 0 < k - self._last_k <= self.restart_steps:
             clock = self.clock
             self.reset()  # the count was corrected (a join under way) or a new run began
             self.clock = clock
@@ -148,7 +153,7 @@ class Timeline:
             self._append(k)  # the first step of each 10 ms seen: rows stay on the grid
 
     def _append(self, k: int) -> None:
-        t = k * CONTROL_S
+        t = k * self.control_s
         target = target_speed_kmh(self.drive_cycle, t) if self.drive_cycle else None
         row: list[float | None] = [round(t, 3), *(self.latest.get(c) for c in SOURCES),
                                    None if target is None else round(target, 3),

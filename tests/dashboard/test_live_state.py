@@ -12,13 +12,14 @@ import pytest
 
 from hevhil.codec import Encoder
 from hevhil.dashboard.live import SILENCE_NS, LiveState, signal_text
-from hevhil.dashboard.timeline import COLUMNS, CONTROL_S, ROW_STEPS, JerkFilter
+from hevhil.dashboard.timeline import COLUMNS, ROW_STEPS, JerkFilter
 from hevhil.dbc import load_dbc
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "watch"))
 from traffic import SIGNALS, frames  # noqa: E402
 
 T0_S = 1_000.0  # wall-clock seconds of the first frame
+CONTROL_S = load_dbc().control_period_ns / 1e9  # one Step of the shipped DBC
 CYCLE = [[0.0, 0.0], [1.0, 0.0], [13.0, 20.0], [30.0, 20.0]]
 
 
@@ -114,7 +115,7 @@ def test_rows_are_decimated_on_the_runs_own_time_with_the_drive_cycle_as_target(
 
 
 def test_jerk_of_an_acceleration_ramp_settles_on_its_slope() -> None:
-    jerk, slope = JerkFilter(), 3.0  # m/s^3
+    jerk, slope = JerkFilter(CONTROL_S), 3.0  # m/s^3
     out = [jerk.step(slope * k * CONTROL_S, k) for k in range(2000)]
     assert out[0] is None
     assert out[-1] == pytest.approx(slope, rel=1e-3)

@@ -9,6 +9,7 @@ import pytest
 from hevhil.codec import Decoder, Encoder
 from hevhil.dbc import load_dbc
 from hevhil.errors import ConfigError
+from hevhil.inject import rate_ratios
 from hevhil.inject_plan import FaultHook, corrupt, forge, load_plan
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -73,10 +74,9 @@ def stream(dbc, n: int):
 @pytest.mark.parametrize(("what", "kind"), [("crc", "crc"), ("bit", "crc"), ("data_id", "crc")])
 def test_corrupted_copies_are_rejected_and_counted(dbc, what: str, kind: str) -> None:
     frames, rx = stream(dbc, 4), Decoder(dbc, "PLANT")
-    message = dbc.message("ECU_Command")
     for k, frame in enumerate(frames):
         assert rx.decode(frame, k * T) is not None
-        bad = corrupt(frame, what, message, dbc.data_id["ECU_Command"], bit=40)
+        bad = corrupt(frame, what, dbc, bit=40)
         assert rx.decode(bad, k * T + 1) is None
     assert rx.states["ECU_Command"].counts[kind] == 4 and rx.valid("ECU_Command", 4 * T)
 
@@ -84,7 +84,7 @@ def test_corrupted_copies_are_rejected_and_counted(dbc, what: str, kind: str) ->
 def test_a_counter_jump_passes_the_crc_and_is_a_wrong_sequence(dbc) -> None:
     frames, rx = stream(dbc, 3), Decoder(dbc, "PLANT")
     rx.decode(frames[0], 0)
-    jumped = corrupt(frames[1], "counter", dbc.message("ECU_Command"), dbc.data_id["ECU_Command"])
+    jumped = corrupt(frames[1], "counter", dbc)
     assert rx.decode(jumped, T) is None
     state = rx.states["ECU_Command"]
     assert state.counts["wrong_sequence"] == 1 and state.counts["crc"] == 0
@@ -95,9 +95,8 @@ def test_a_forger_who_front_runs_the_counter_is_accepted(dbc) -> None:
     """E2E finds corruption, not malice: a forged next frame with a correct CRC is used and the
     real one is then REPEATED. This is why the README's threat model says so."""
     frames, rx = stream(dbc, 3), Decoder(dbc, "PLANT")
-    message, data_id = dbc.message("ECU_Command"), dbc.data_id["ECU_Command"]
     rx.decode(frames[0], 0)
-    forged = forge(frames[0], message, data_id, "MotorTorqueReq", 800.0, advance=True)
+    forged = forge(frames[0], dbc, "MotorTorqueReq", 800.0, advance=True)
     assert rx.decode(forged, 1)["MotorTorqueReq"] == 800.0
     assert rx.decode(frames[1], T) is None
     assert rx.states["ECU_Command"].counts["repeated"] == 1
@@ -144,13 +143,8 @@ def test_hook_ignores_messages_the_node_does_not_receive(dbc, tmp_path) -> None:
 
 
 def test_injector_gives_rates_only_for_messages_its_window_can_measure(dbc) -> None:
-    from hevhil.inbox import Inbox
-    from hevhil.inject import Injector
-
-    plan = load_plan(ROOT / "faults" / "junk_and_forgery.yaml", dbc, "bus")
-    injector = Injector(plan, dbc, bus=None, inbox=Inbox(), junk_to=None)  # type: ignore[arg-type]
-    speeds, heartbeat = dbc.message("PLANT_Speeds"), dbc.message("PLANT_Heartbeat")
-    injector._arrivals[speeds.frame_id] = [i * 0.002 for i in range(250)]  # 0.5 s at 2 ms
-    injector._arrivals[heartbeat.frame_id] = [0.0]  # 1 s cycle: 0.5 s says nothing about it
-    assert injector._rates(0.0, 0.5) == {"PLANT_Speeds": 1.0}
-    assert injector._rates(0.0, 5.0) == {"PLANT_Speeds": 0.1, "PLANT_Heartbeat": 0.2}
+    arrivals = {"PLANT_Speeds": [i * 0.002 for i in range(250)],  # 0.5 s at 2 ms
+                "PLANT_Heartbeat": [0.0]}  # 1 s cycle: 0.5 s says nothing about it
+    assert rate_ratios(arrivals, dbc.cycle_ms, 0.0, 0.5) == {"PLANT_Speeds": 1.0}
+    assert rate_ratios(arrivals, dbc.cycle_ms, 0.0, 5.0) == {"PLANT_Speeds": 0.1,
+                                                            "PLANT_Heartbeat": 0.2}

@@ -69,7 +69,8 @@ def test_local_cluster_of_two_workers_matches_serial(plan: Plan, serial: list[di
     assert run.failed == 1
     *rows, failed = run.rows
     assert same(results(rows), results(serial))
-    assert failed["point"] == broken.index and failed["error"] == "KeyError: 'vehicle'"
+    assert failed["point"] == broken.index and failed["error"] == (
+        "ConfigError: the plant's vehicle: vehicle: missing value")
     assert math.isnan(failed["max_jerk"]) and failed["comfort_germany"] is False
     rate = run.throughput()
     assert rate["runs"] == 9 and rate["scenario_s_per_wall_s"] > 0
@@ -88,7 +89,7 @@ def scheduler(tmp_path: Path) -> Iterator[str]:
 
     address = f"tcp://127.0.0.1:{free_port()}"
     dask = [sys.executable, "-m", "dask"]
-    logs = [open(tmp_path / name, "wb") for name in ("scheduler.log", "worker.log")]  # noqa: SIM115
+    logs = [open(tmp_path / name, "wb") for name in ("scheduler.log", "worker.log")]
     procs = [subprocess.Popen([*dask, "scheduler", "--host", "127.0.0.1", "--port",
                                address.rsplit(":", 1)[1], "--no-dashboard"],
                               stdout=logs[0], stderr=subprocess.STDOUT)]
