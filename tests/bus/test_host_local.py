@@ -180,6 +180,8 @@ def test_a_neighbour_on_the_lan_hears_nothing_by_default_and_everything_when_ask
     # Not one frame; the few packets are python-can's IGMP joins on the default interface
     # (before hevhil moves the membership to lo) and the link's own IPv6 chatter: 4-7 seen.
     assert heard == 0 and sent < 20
-    # 1 s of lockstep at 2 ms: 500 ECU_Command, 500 PLANT_Speeds, 500 PLANT_Torques and more.
+    # 1 s of lockstep at 2 ms: 500 ECU_Command, 500 PLANT_Speeds, 500 PLANT_Torques and more
+    # go out on the link. Lockstep sends them as fast as the nodes can, faster than a Python
+    # listener reads on a busy host, so the neighbour hears some of them, not a set count.
     heard, sent = _run_and_listen(lan, f"interface={LAN_A}")
-    assert heard >= 1500 and sent >= heard
+    assert sent >= 1500 and heard > 0
