@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import math
-from copy import deepcopy
 
 import numpy as np
 import pytest
@@ -137,14 +136,19 @@ def test_stable_without_active_damping(results: dict, case: str) -> None:
     assert late < 0.25 * kick and late < 0.1, (kick, late)
 
 
+def _with(vehicle, section: str, **values):
+    """The plant's vehicle.yaml with some keys of one section replaced (typed, frozen)."""
+    part = getattr(vehicle, section).model_copy(update=values)
+    return vehicle.model_copy(update={section: part})
+
+
 def test_gp_smc_holds_a_laden_bus_the_rigid_smc_does_not() -> None:
     """The plant 20 % heavier than the ECU's model (18 t, a laden bus): case II's rigid law
     feeds the nominal vehicle inertia forward and misses; case III's compliant-shaft law takes
     the shaft's observed twist instead. Measured: velocity error 0.65 % against 0.024 %, jerk
     0.25 against 0.021 m/s^3 (at the nominal mass 0.118 % and 0.030 %, 0.057 and 0.019)."""
     config = load_config()
-    laden = deepcopy(config.vehicle)
-    laden["vehicle"]["mass"] *= 1.2
+    laden = _with(config.vehicle, "vehicle", mass=config.vehicle.vehicle.mass * 1.2)
     ii, iii = (simulate(config, case, plant_vehicle=laden, duration_s=15.5).metrics
                for case in ("II", "III"))
     for metric in ("max_jerk", "max_velocity_error_pct"):
@@ -158,8 +162,7 @@ def mu_error() -> dict:
     config = load_config()
     out = {}
     for mu in (0.25, 0.35):
-        plant = deepcopy(config.vehicle)
-        plant["clutch"]["mu0"] = mu
+        plant = _with(config.vehicle, "clutch", mu0=mu)
         for case in ("II", "III"):
             out[mu, case] = simulate(config, case, plant_vehicle=plant, duration_s=15.5).metrics
     return out
