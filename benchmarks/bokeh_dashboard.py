@@ -24,11 +24,11 @@ from bokeh.models import ColumnDataSource, CustomJS, DataRange1d, Div
 from bokeh.plotting import figure
 from bokeh.server.server import Server
 
-from hevhil.bus import add_bus_arguments, open_bus
-from hevhil.dashboard.live import LiveState
-from hevhil.dashboard.server import UPDATE_HZ, Listener
-from hevhil.dashboard.timeline import COLUMNS, HISTORY_S, ROW_STEPS
-from hevhil.dbc import load_dbc
+from hevhil.canio.bus import add_bus_arguments, open_bus
+from hevhil.protocol.dbc import load_dbc
+from hevhil.tools.dashboard.live import LiveState
+from hevhil.tools.dashboard.server import UPDATE_HZ, Listener
+from hevhil.tools.dashboard.timeline import COLUMNS, HISTORY_S, ROW_STEPS
 
 PLOTS = (("EngineSpeed", "MotorSpeed", "EngineSpeedTarget"),
          ("EngineTorqueReq", "MotorTorqueReq", "ClutchTorque", "ClutchForceReq"),

@@ -1,6 +1,6 @@
 """Section 5: bus load from the DBC and measured from a run, with each frame's exact length.
 
-- static: `hevhil.busload` (worst-case stuffing bound) at the DBC's 500 kbit/s;
+- static: `hevhil.tools.busload` (worst-case stuffing bound) at the DBC's 500 kbit/s;
 - measured: frames/s and bit/s that really crossed in the realtime run, each frame's bits
   laid out (SOF, 11-bit ID, RTR, IDE, r0, DLC, data, CRC-15), stuffed after five equal bits
   as ISO 11898-1 does from SOF to the end of the CRC, plus the fixed 13-bit tail (CRC
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import math
 
-from hevhil.busload import bus_load
-from hevhil.dbc import Dbc
+from hevhil.protocol.dbc import Dbc
+from hevhil.tools.busload import bus_load
 
 CRC15_POLY = 0x4599
 TAIL_BITS = 13

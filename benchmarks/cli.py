@@ -30,9 +30,9 @@ from benchmarks import (
 )
 from hevhil import console
 from hevhil.config import load_config
-from hevhil.dbc import load_dbc
-from hevhil.nodes import jsonable
-from hevhil.paths import default_config_dir
+from hevhil.config.paths import default_config_dir
+from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.nodes import jsonable
 
 log = logging.getLogger(__name__)
 FULL = {"loop_s": 30.0, "realtime_s": 30.0, "scenario_s": None, "lockstep_s": None,

@@ -11,8 +11,8 @@ from __future__ import annotations
 import random
 import time
 
-from hevhil.codec import Decoder, Encoder
-from hevhil.dbc import COUNTER, CRC, PROTOCOL_SIGNALS, STEP, Dbc
+from hevhil.protocol.codec import Decoder, Encoder
+from hevhil.protocol.dbc import COUNTER, CRC, PROTOCOL_SIGNALS, STEP, Dbc
 
 
 def _values(dbc: Dbc, name: str, rng: random.Random, n: int) -> list[dict[str, float]]:

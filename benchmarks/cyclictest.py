@@ -14,7 +14,7 @@ import os
 import shutil
 import subprocess
 
-from hevhil.clock import FIFO_PRIORITY
+from hevhil.runtime.clock import FIFO_PRIORITY
 
 HIST_US = 100_000  # 100 ms of 1 us bins: anything later counts as an overflow (reported)
 

@@ -24,7 +24,7 @@ from benchmarks import browser, machine
 from benchmarks.hil import bus_flags
 from benchmarks.procs import Child, finish_all, module_argv, start
 from benchmarks.stats import percentile, ratio, summarise_ns
-from hevhil.bus import free_udp_port
+from hevhil.canio.bus import free_udp_port
 
 PHASES = ("off", "on", "off", "on")
 MARGIN_S = 120.0  # the run outlasts the phases and their start-ups; it is stopped after them

@@ -23,7 +23,7 @@ from benchmarks import browser
 from benchmarks.dashboard_bench import WAIT_S, dashboard_argv, on_phase, realtime_pair
 from benchmarks.hil import bus_flags
 from benchmarks.procs import finish_all, module_argv
-from hevhil.bus import free_udp_port
+from hevhil.canio.bus import free_udp_port
 
 KEYS = ("dashboard_cpu_pct", "chromium_cpu_pct", "updates_per_s", "latency_p50_ms",
         "latency_p99_ms", "latency_max_ms", "page_kib")

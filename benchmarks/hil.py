@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 
 from benchmarks.procs import finish_all, module_argv, start
-from hevhil.bus import MULTICAST_GROUP, free_udp_port
+from hevhil.canio.bus import MULTICAST_GROUP, free_udp_port
 
 
 def bus_flags(port: int) -> list[str]:

@@ -34,12 +34,12 @@ import can
 
 from benchmarks.procs import peak_rss_mib
 from benchmarks.stats import summarise_ns
-from hevhil.clock import FIFO_PRIORITY, PR_SET_TIMERSLACK, Pacer
-from hevhil.codec import Encoder
+from hevhil.canio.inbox import BusReader
 from hevhil.config import load_config
-from hevhil.dbc import Dbc, load_dbc
-from hevhil.inbox import BusReader
-from hevhil.nodes import LoopTiming, Started, heartbeat
+from hevhil.protocol.codec import Encoder
+from hevhil.protocol.dbc import Dbc, load_dbc
+from hevhil.runtime.clock import FIFO_PRIORITY, PR_SET_TIMERSLACK, Pacer
+from hevhil.runtime.nodes import LoopTiming, Started, heartbeat
 
 PERIOD_NS = 1_000_000
 

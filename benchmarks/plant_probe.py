@@ -26,10 +26,10 @@ import can
 from benchmarks.busload_bench import frame_bits
 from benchmarks.procs import peak_rss_mib
 from benchmarks.stats import summarise_ns
-from hevhil.dbc import STEP
-from hevhil.layout import MessageLayout
-from hevhil.node_cli import main_guard, node_parser
-from hevhil.nodes import duration_s, start, write_summary
+from hevhil.protocol.dbc import STEP
+from hevhil.protocol.layout import MessageLayout
+from hevhil.runtime.node_cli import main_guard, node_parser
+from hevhil.runtime.nodes import duration_s, start, write_summary
 from plant_node.node import NODE, PlantNode
 
 

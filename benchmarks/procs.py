@@ -1,4 +1,4 @@
-"""Child processes of the benchmarks (`hevhil.supervisor.Child`): the project's modules run
+"""Child processes of the benchmarks (`hevhil.harness.supervisor.Child`): the project's modules run
 with this checkout on the path, their output to a log file, and each child's peak RSS read
 from the kernel (VmHWM in /proc/PID/status) while it runs.
 
@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from hevhil.supervisor import POLL_S, Child, module_argv
+from hevhil.harness.supervisor import POLL_S, Child, module_argv
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,6 +1,6 @@
 """In-process speed per case (multiple of real time) and the ECU's compute time per step.
 
-Each case runs `hevhil.simulate.simulate` as shipped, behind a `RecordingLink`: the DBC
+Each case runs `hevhil.harness.simulate.simulate` as shipped, behind a `RecordingLink`: the DBC
 link itself, which also keeps what the ECU saw and what the plant got each control step
 (two list appends per step, well under 1 % of a step). The recording is then replayed
 into a fresh `Ecu`, timing every `step()` alone: the ECU is deterministic, so the replay
@@ -17,10 +17,10 @@ from pathlib import Path
 
 from benchmarks.stats import summarise_ns
 from hevhil.config import Config
-from hevhil.dbc import load_dbc
-from hevhil.link import Link
-from hevhil.nodes import LoopTiming
-from hevhil.simulate import simulate
+from hevhil.harness.link import Link
+from hevhil.harness.simulate import simulate
+from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.nodes import LoopTiming
 
 
 class RecordingLink(Link):

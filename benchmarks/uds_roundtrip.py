@@ -21,9 +21,9 @@ import can
 
 from benchmarks.procs import ROOT, child_env
 from benchmarks.stats import summarise_ns
-from hevhil.bus import free_udp_port, open_bus
-from hevhil.supervisor import Child, module_argv
-from hevhil.uds.catalog import PHYSICAL_REQUEST_ID, RESPONSE_ID, SERVER_RECEIVE_IDS
+from hevhil.canio.bus import free_udp_port, open_bus
+from hevhil.harness.supervisor import Child, module_argv
+from hevhil.protocol.uds.catalog import PHYSICAL_REQUEST_ID, RESPONSE_ID, SERVER_RECEIVE_IDS
 
 READY_S = 60.0  # a child's start-up, bounded
 ONE_DID = [0xFD02]
@@ -38,9 +38,9 @@ def _bus_args(port: int) -> argparse.Namespace:
 def _serve(port: int) -> None:
     from ecu_node.diag.diagnostics import Diagnostics, default_serial
     from ecu_node.diag.live import LiveValues
-    from hevhil.dbc import load_dbc
-    from hevhil.uds.catalog import CALIBRATION_DIDS
-    from hevhil.uds.security import resolve_secret
+    from hevhil.protocol.dbc import load_dbc
+    from hevhil.protocol.uds.catalog import CALIBRATION_DIDS
+    from hevhil.protocol.uds.security import resolve_secret
 
     initial = {name: low for _, name, _, _, low, _ in CALIBRATION_DIDS}
     diag = Diagnostics.create(load_dbc(), default_serial(), resolve_secret(None), initial,

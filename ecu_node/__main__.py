@@ -9,8 +9,8 @@ from collections.abc import Sequence
 from typing import Any
 
 from ecu_node.node import NODE, EcuNode
-from hevhil.node_cli import EXIT_OK, main_guard, node_parser
-from hevhil.nodes import duration_s, run_to_summary, start
+from hevhil.runtime.node_cli import EXIT_OK, main_guard, node_parser
+from hevhil.runtime.nodes import duration_s, run_to_summary, start
 
 log = logging.getLogger("ecu_node")
 

@@ -1,7 +1,7 @@
 """The ECU node: the controller triggered by the plant's frames, answering with ECU_Command.
 
 On every PLANT_Speeds that passes its checks the ECU steps the controller with the latest
-PLANT_Torques and PLANT_Speeds values (the same merged view as `hevhil.link.Link`) and sends
+PLANT_Torques and PLANT_Speeds values (the same merged view as `hevhil.harness.link.Link`) and sends
 ECU_Command with the same Step. Its time is the plant's step count (t = k times the DBC's
 control period, k unwrapped from the Step by ecu_node.safety.StepClock), so lockstep and
 in-process runs see the same t. Safe state (ecu_node.safety.EcuGuard): without valid plant data,
@@ -26,12 +26,12 @@ import can
 
 from ecu_node.ecu import Ecu
 from ecu_node.safety import EcuGuard, StepClock, StepPhase
-from hevhil.clock import LatenessStats
-from hevhil.codec import Decoder
 from hevhil.errors import ConfigError
-from hevhil.inject_plan import FaultHook
-from hevhil.node_cli import PeerLost
-from hevhil.nodes import Cyclic, DbcIdentity, Started, Transmitter, heartbeat, safe_command
+from hevhil.protocol.codec import Decoder
+from hevhil.runtime.clock import LatenessStats
+from hevhil.runtime.fault_plan import FaultHook
+from hevhil.runtime.node_cli import PeerLost
+from hevhil.runtime.nodes import Cyclic, DbcIdentity, Started, Transmitter, heartbeat, safe_command
 
 log = logging.getLogger(__name__)
 

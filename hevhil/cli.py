@@ -10,109 +10,28 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import logging
 import sys
 from collections.abc import Sequence
 from typing import Any
 
-from rich.console import Console
-from rich.table import Table
-
 from hevhil import __version__, console
-from hevhil.dbc import load_dbc
 from hevhil.errors import HevhilError
-from hevhil.node_cli import (
-    DEFAULT_CASE,
+from hevhil.runtime.node_cli import (
     EXIT_INTERRUPTED,
     EXIT_USAGE,
     OneLineParser,
     console_flags,
-    node_flags,
-    shipped_cases,
 )
-from hevhil.paper import CASE_NAMES, METRIC_COLUMNS, TABLE5
 
 log = logging.getLogger(__name__)
 
 
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    from hevhil.config import load_config
-    from hevhil.simulate import simulate
-
-    dbc = load_dbc()  # the DBC the in-process link encodes with
-    config = load_config(args.config)
-    cases = dbc.cases if args.all else (args.case,)
-    results = [simulate(config, case, quantise=not args.no_quantise).summary()
-               for case in cases]
-    if args.json:
-        print(json.dumps(results if args.all else results[0], indent=2))
-    else:
-        Console().print(comparison_table(results))
-    return 0
-
-
-def comparison_table(results: Sequence[dict[str, Any]]) -> Table:
-    """Our metrics beside the paper's Table 5, one row per case."""
-    table = Table(title="hevhil vs. the paper's Table 5 (ours / paper)")
-    table.add_column("case")
-    for _, title in METRIC_COLUMNS:
-        table.add_column(title, justify="right")
-    table.add_column("slip (s)", justify="right")
-    for result in results:
-        paper = TABLE5[result["case"]]
-        cells = [f"{result[key]:.3g} / {paper[key]:.4g}" for key, _ in METRIC_COLUMNS]
-        slip = f"{result['slip_start_s']:.2f}-{result['slip_end_s']:.2f}"
-        table.add_row(f"{result['case']} ({CASE_NAMES[result['case']]})", *cells, slip)
-    return table
-
-
-def _add_simulate(sub: Any) -> None:
-    p = sub.add_parser("simulate", parents=[console_flags()],
-                       help="run plant and ECU in one process (no bus)")
-    which = p.add_mutually_exclusive_group()
-    which.add_argument("--case", default=DEFAULT_CASE, choices=shipped_cases(),
-                       help="the DBC's Case value table (default: %(default)s)")
-    which.add_argument("--all", action="store_true", help="every case beside Table 5")
-    p.add_argument("--config", metavar="DIR", help="folder with vehicle/scenario/controllers.yaml")
-    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
-    p.add_argument("--no-quantise", action="store_true",
-                   help="skip the DBC encode/decode between plant and ECU")
-    p.set_defaults(func=_cmd_simulate)
-
-
-def _add_run(sub: Any) -> None:
-    from hevhil.runner import add_run_arguments
-
-    # allow_abbrev off: a flag is forwarded to the nodes as typed, so it must be whole
-    p = sub.add_parser("run", parents=[node_flags()], allow_abbrev=False,
-                       help="the HIL run: plant and ECU as two processes over CAN")
-    add_run_arguments(p)
-    p.set_defaults(func=_checked_run)
-
-
-def _checked_run(args: argparse.Namespace) -> int:
-    """`hevhil run`, after checking here what both nodes would refuse (one line, status 2)."""
-    from hevhil import bus as hbus
-    from hevhil.config import load_config
-    from hevhil.nodes import LoopTiming, fault_plan
-    from hevhil.recording import check_log_path
-    from hevhil.runner import run
-
-    dbc = load_dbc(args.dbc)
-    LoopTiming.from_dbc(dbc)
-    dbc.case_code(args.case)
-    fault_plan(args, load_config(args.config), dbc)  # faults.yaml, if any
-    if args.log is not None:
-        check_log_path(args.log)
-    if any(getattr(args, d, None) for d in ("interface", "channel", "bus_kwargs")):
-        bus, _ = hbus.open_bus(args, receive_ids=[])  # a bus the nodes could not open either
-        bus.shutdown()
-    return run(args, args.tokens)
-
-
-# The tools in modules of their own: each `hevhil.NAME` has add_NAME_arguments and run_NAME.
+# One module (or package) per command: each `hevhil.tools.NAME` has add_NAME_arguments and
+# run_NAME, and parser_options() when its parser is not the usual one.
 TOOLS = (
+    ("run", "the HIL run: plant and ECU as two processes over CAN"),
+    ("simulate", "run plant and ECU in one process (no bus)"),
     ("monitor", "live console: signals, periods, staleness, E2E errors, bus load"),
     ("dump", "one line per frame in candump's format (any bus)"),
     ("sweep", "robustness sweep of in-process runs on a Dask cluster"),
@@ -124,8 +43,9 @@ TOOLS = (
 
 
 def _add_tool(sub: Any, name: str, summary: str) -> None:
-    module = importlib.import_module(f"hevhil.{name}")
-    p = sub.add_parser(name, parents=[console_flags()], help=summary)
+    module = importlib.import_module(f"hevhil.tools.{name}")
+    options = getattr(module, "parser_options", lambda: {"parents": [console_flags()]})()
+    p = sub.add_parser(name, help=summary, **options)
     getattr(module, f"add_{name}_arguments")(p)
     p.set_defaults(func=getattr(module, f"run_{name}"))
 
@@ -136,8 +56,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
                                 parser_class=OneLineParser)
-    _add_run(sub)
-    _add_simulate(sub)
     for name, summary in TOOLS:
         _add_tool(sub, name, summary)
     return parser

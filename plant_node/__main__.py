@@ -8,8 +8,8 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from hevhil.node_cli import EXIT_OK, main_guard, node_parser
-from hevhil.nodes import duration_s, run_to_summary, start, timing_line
+from hevhil.runtime.node_cli import EXIT_OK, main_guard, node_parser
+from hevhil.runtime.nodes import duration_s, run_to_summary, start, timing_line
 from plant_node.node import NODE, PlantNode
 
 log = logging.getLogger("plant_node")

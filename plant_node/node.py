@@ -23,15 +23,15 @@ import math
 import time
 from typing import Any
 
-from hevhil import metrics
-from hevhil.clock import LatenessStats, Pacer
-from hevhil.codec import Decoder
-from hevhil.drive_cycle import DriveCycle
-from hevhil.inject_plan import FaultHook
-from hevhil.node_cli import PeerLost
-from hevhil.nodes import Cyclic, DbcIdentity, Started, Transmitter, heartbeat, safe_command
-from hevhil.receiver import TIMEOUT_CYCLES
-from hevhil.trace import Trace
+from hevhil.protocol.codec import Decoder
+from hevhil.protocol.receiver import TIMEOUT_CYCLES
+from hevhil.runtime import metrics
+from hevhil.runtime.clock import LatenessStats, Pacer
+from hevhil.runtime.drive_cycle import DriveCycle
+from hevhil.runtime.fault_plan import FaultHook
+from hevhil.runtime.node_cli import PeerLost
+from hevhil.runtime.nodes import Cyclic, DbcIdentity, Started, Transmitter, heartbeat, safe_command
+from hevhil.runtime.trace import Trace
 from plant_node.plant import Plant
 from plant_node.safety import CommandGuard
 

@@ -11,8 +11,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from hevhil.schema import checked
-from hevhil.schemas.vehicle import VehicleConfig
+from hevhil.config.schema import checked
+from hevhil.config.vehicle import VehicleConfig
 from plant_node.units import rpm_to_rad_s
 
 

@@ -20,7 +20,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from hevhil.schemas.vehicle import VehicleConfig
+from hevhil.config.vehicle import VehicleConfig
 from plant_node.clutch import ClutchState, merge_speeds
 from plant_node.driveline import (
     AUX_NAMES,

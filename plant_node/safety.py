@@ -13,7 +13,7 @@
 - NONE: no valid command ever (start-up): the safe command itself (zero torque, clutch open).
 
 The safe command (every ECU_Command signal at zero but DriveMode, which is the DBC's SAFE) is
-built by the node from the DBC (`hevhil.nodes.safe_command`).
+built by the node from the DBC (`hevhil.runtime.nodes.safe_command`).
 
 CommandTimeout (PLANT_Status) is set in HOLD, SAFE and NONE. When valid commands return the
 guard goes back to NORMAL at once: the ECU re-synchronises and its commands start from its own

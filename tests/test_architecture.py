@@ -1,12 +1,17 @@
 """A real HIL: the plant and the ECU share nothing but CAN frames of the DBC; and the layers.
 
-plant_node and ecu_node may import hevhil's lower layers (shared plumbing) but never each
-other, nor the harness or the tools (LAYERS below: every module imports only its own layer
-and those below it). The node boundary is checked twice: by walking the source's syntax trees
-(a lazy import inside a function is caught as well as one at the top of a module), and by
-importing every module of one node in a fresh interpreter and looking for the other in
-sys.modules (catches a detour through hevhil, whose in-process harness legitimately wires both
-nodes).
+The packages are layers (LAYERS, lowest first): a module imports only its own layer and those
+below it, never one above; plant_node and ecu_node, one layer, never import each other. Both
+directions are checked:
+
+- statically, by walking every module's syntax tree: a lazy import inside a function, a
+  relative import and `importlib.import_module("x")` are all seen; a dynamic import whose name
+  is not a literal is refused unless ALLOWED_DYNAMIC says why it cannot climb;
+- at run time, by importing every module of a layer in a fresh interpreter and looking in
+  sys.modules for anything of a higher layer (or of the other node), which catches a detour
+  the syntax cannot show.
+
+Each check is shown to fail on a tiny tree that breaks the rule.
 """
 
 from __future__ import annotations
@@ -20,129 +25,29 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-FORBIDDEN = {"plant_node": {"ecu_node"}, "ecu_node": {"plant_node"}}
-
-
-def _dynamic_import_target(node: ast.Call) -> str | None:
-    """The literal module name of `importlib.import_module("x")` or `__import__("x")`."""
-    func = node.func
-    name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", None)
-    if name not in {"import_module", "__import__"} or not node.args:
-        return None
-    first = node.args[0]
-    return first.value if isinstance(first, ast.Constant) and isinstance(first.value, str) else None
-
-
-def imported_packages(source: str, filename: str = "<source>") -> Iterator[tuple[int, str]]:
-    """(line, top-level package) of every absolute import, including `importlib.import_module`."""
-    for node in ast.walk(ast.parse(source, filename)):
-        if isinstance(node, ast.Import):
-            modules = [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            modules = [node.module]
-        elif isinstance(node, ast.Call) and (target := _dynamic_import_target(node)):
-            modules = [target]
-        else:
-            continue
-        for module in modules:
-            yield node.lineno, module.split(".")[0]
-
-
-def violations(package: str, root: Path = ROOT) -> list[str]:
-    """'file:line imports X' for every import from `package` that crosses the HIL boundary."""
-    found = []
-    for path in sorted((root / package).rglob("*.py")):
-        for line, imported in imported_packages(path.read_text(encoding="utf-8"), str(path)):
-            if imported in FORBIDDEN[package]:
-                found.append(f"{path.relative_to(root)}:{line} imports {imported}")
-    return found
-
-
-@pytest.mark.parametrize("package", sorted(FORBIDDEN))
-def test_no_import_crosses_the_bus_boundary(package: str) -> None:
-    assert (ROOT / package).is_dir(), f"{package}/ is missing"
-    assert violations(package) == []
-
-
-LOADED_PACKAGES = """
-import importlib, pkgutil, sys
-package = importlib.import_module(sys.argv[1])
-for module in pkgutil.walk_packages(package.__path__, sys.argv[1] + "."):
-    if not module.name.endswith("__main__"):  # importing it would start the node
-        importlib.import_module(module.name)
-print(" ".join(sorted({name.split(".")[0] for name in sys.modules})))
-"""
-
-
-def loaded_packages(package: str, search_path: Path = ROOT) -> set[str]:
-    """Top-level packages in sys.modules after importing every module of `package`."""
-    done = subprocess.run([sys.executable, "-c", LOADED_PACKAGES, package], cwd=search_path,
-                          capture_output=True, text=True, timeout=60, check=False)
-    assert done.returncode == 0, done.stderr
-    return set(done.stdout.split())
-
-
-@pytest.mark.parametrize("package", sorted(FORBIDDEN))
-def test_importing_a_node_never_loads_the_other(package: str) -> None:
-    loaded = loaded_packages(package)
-    assert package in loaded
-    assert loaded.isdisjoint(FORBIDDEN[package]), sorted(loaded & FORBIDDEN[package])
-
-
-def test_the_import_probe_sees_a_submodule_that_loads_the_ecu(tmp_path: Path) -> None:
-    (tmp_path / "probe").mkdir()
-    (tmp_path / "probe" / "__init__.py").write_text("import hevhil\n", encoding="utf-8")
-    (tmp_path / "probe" / "deep.py").write_text("import ecu_node.smc\n", encoding="utf-8")
-    assert "ecu_node" in loaded_packages("probe", tmp_path)
-
-
-@pytest.mark.parametrize(
-    "source",
-    [
-        "import ecu_node",
-        "import ecu_node.controllers as c",
-        "from ecu_node.smc import Smc",
-        "def late():\n    from ecu_node import mode_manager\n",
-        "import importlib\nimportlib.import_module('ecu_node.ems')",
-        "__import__('ecu_node')",
-    ],
-)
-def test_the_checker_catches_every_form_of_import(tmp_path: Path, source: str) -> None:
-    (tmp_path / "plant_node").mkdir()
-    (tmp_path / "plant_node" / "model.py").write_text(source, encoding="utf-8")
-    assert len(violations("plant_node", tmp_path)) == 1
-
-
-def test_the_checker_allows_shared_plumbing_and_relative_imports(tmp_path: Path) -> None:
-    (tmp_path / "plant_node").mkdir()
-    source = "import hevhil.errors\nfrom . import driveline\nfrom .clutch import Clutch\n"
-    (tmp_path / "plant_node" / "model.py").write_text(source, encoding="utf-8")
-    assert violations("plant_node", tmp_path) == []
-
-
-# -- the layers: each module imports only its own layer and those below ------------------------
+PACKAGES = ("hevhil", "plant_node", "ecu_node", "benchmarks")
 LAYERS: dict[str, tuple[str, ...]] = {
-    "base": ("hevhil", "hevhil.errors", "hevhil.paths", "hevhil.console", "hevhil.schema",
-             "hevhil.schemas", "hevhil.config"),
-    "can I/O and the contract": (
-        "hevhil.bus", "hevhil.multicast_scope", "hevhil.udp_filter", "hevhil.inbox",
-        "hevhil.dbc", "hevhil.layout", "hevhil.codec", "hevhil.receiver", "hevhil.recording",
-        "hevhil.busload", "hevhil.clock", "hevhil.uds"),
-    "node runtime": ("hevhil.nodes", "hevhil.node_cli", "hevhil.drive_cycle",
-                     "hevhil.inject_plan", "hevhil.trace", "hevhil.metrics"),
+    "base": ("hevhil", "hevhil.errors", "hevhil.console"),
+    "config": ("hevhil.config",),
+    "can I/O and the DBC contract": ("hevhil.protocol", "hevhil.canio"),
+    "node runtime": ("hevhil.runtime",),
     "nodes": ("plant_node", "ecu_node"),
-    "harness": ("hevhil.link", "hevhil.faultlink", "hevhil.simulate", "hevhil.supervisor",
-                "hevhil.runner"),
-    "tools": ("hevhil.cli", "hevhil.monitor", "hevhil.monitor_state", "hevhil.dump",
-              "hevhil.inject", "hevhil.report", "hevhil.plots", "hevhil.paper",
-              "hevhil.logtrace", "hevhil.sweep", "hevhil.sweep_plan", "hevhil.sweep_run",
-              "hevhil.sweep_report", "hevhil.diag", "hevhil.dashboard"),
+    "harness": ("hevhil.harness",),
+    "analysis": ("hevhil.analysis",),
+    "tools": ("hevhil.tools", "hevhil.cli"),
+    "benchmarks": ("benchmarks",),
 }
 RANK = {name: rank for rank, names in enumerate(LAYERS.values()) for name in names}
+APART = {"plant_node": "ecu_node", "ecu_node": "plant_node"}  # one layer, never each other
+# dynamic imports whose module name is computed, and why they cannot import a higher layer
+ALLOWED_DYNAMIC = {
+    "hevhil/cli.py": "the top layer importing its own tools (hevhil.tools.NAME)",
+    "hevhil/canio/bus.py": "python-can's backend class by python-can's own registry",
+}
 
 
 def layer_of(module: str) -> int | None:
-    """The rank of `module`'s layer (the longest listed prefix), None outside the project."""
+    """The rank of `module`'s layer (its longest listed prefix), None outside the project."""
     parts = module.split(".")
     for end in range(len(parts), 0, -1):
         rank = RANK.get(".".join(parts[:end]))
@@ -151,32 +56,69 @@ def layer_of(module: str) -> int | None:
     return None
 
 
-def imported_modules(source: str, filename: str) -> Iterator[tuple[int, str]]:
-    """(line, full dotted module) of every absolute import, lazy ones included."""
+def module_name(path: Path, root: Path) -> str:
+    """The dotted name of the module at `path` (a package by its own name)."""
+    name = ".".join(path.relative_to(root).with_suffix("").parts)
+    return name.removesuffix(".__init__").removesuffix(".__main__")
+
+
+def _dynamic_target(node: ast.Call) -> ast.expr | None:
+    """The first argument of `importlib.import_module(...)` or `__import__(...)`."""
+    func = node.func
+    name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", None)
+    if name in {"import_module", "__import__"} and node.args:
+        return node.args[0]
+    return None
+
+
+def _absolute(node: ast.ImportFrom, package: str) -> str:
+    """The module `from ...x import y` names, resolved against `package`."""
+    if not node.level:
+        return node.module or ""
+    base = package.split(".")[: len(package.split(".")) - node.level + 1]
+    return ".".join([*base, node.module] if node.module else base)
+
+
+def imported_modules(source: str, filename: str, package: str) -> Iterator[tuple[int, str]]:
+    """(line, dotted module) of every import, lazy and relative ones included; a dynamic
+    import whose name is not a literal yields '?'."""
     for node in ast.walk(ast.parse(source, filename)):
         if isinstance(node, ast.Import):
             yield from ((node.lineno, alias.name) for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            # `from hevhil import runner` imports hevhil.runner; `from hevhil.dbc import Dbc`
-            # names hevhil.dbc.Dbc, whose longest listed prefix is hevhil.dbc
-            yield from ((node.lineno, f"{node.module}.{alias.name}") for alias in node.names)
-        elif isinstance(node, ast.Call) and (target := _dynamic_import_target(node)):
-            yield node.lineno, target
+        elif isinstance(node, ast.ImportFrom):
+            # `from hevhil.harness import runner` imports hevhil.harness.runner;
+            # `from hevhil.protocol.dbc import Dbc` names hevhil.protocol.dbc.Dbc
+            module = _absolute(node, package)
+            yield from ((node.lineno, f"{module}.{alias.name}") for alias in node.names)
+        elif isinstance(node, ast.Call) and (target := _dynamic_target(node)) is not None:
+            literal = isinstance(target, ast.Constant) and isinstance(target.value, str)
+            yield node.lineno, str(target.value) if literal else "?"  # type: ignore[attr-defined]
+
+
+def _own_package(path: Path, root: Path) -> str:
+    """The package a module's relative imports start from."""
+    name = module_name(path, root)
+    return name if path.name == "__init__.py" else name.rpartition(".")[0] or name
 
 
 def layer_violations(root: Path = ROOT) -> list[str]:
-    """'file:line: X (layer) imports Y (a higher layer)' for every import that goes up."""
+    """'file:line: X imports Y (...)' for every import that climbs or crosses to the other node."""
     found = []
-    for package in ("hevhil", "plant_node", "ecu_node"):
-        for path in sorted((root / package).rglob("*.py")):
-            module = ".".join(path.relative_to(root).with_suffix("").parts)
-            module = module.removesuffix(".__init__").removesuffix(".__main__")
-            own = layer_of(module)
-            assert own is not None, f"{module} is in no layer: add it to LAYERS"
-            for line, imported in imported_modules(path.read_text(encoding="utf-8"), str(path)):
-                rank = layer_of(imported)
-                if rank is not None and rank > own:
-                    found.append(f"{path.relative_to(root)}:{line}: {module} imports {imported}")
+    for path in sorted(p for package in PACKAGES for p in (root / package).rglob("*.py")):
+        module, where = module_name(path, root), path.relative_to(root).as_posix()
+        own = layer_of(module)
+        assert own is not None, f"{module} is in no layer: add its package to LAYERS"
+        source = path.read_text(encoding="utf-8")
+        for line, imported in imported_modules(source, where, _own_package(path, root)):
+            if imported == "?":
+                if where not in ALLOWED_DYNAMIC:
+                    found.append(f"{where}:{line}: {module} imports a computed module name")
+                continue
+            rank = layer_of(imported)
+            if rank is not None and rank > own:
+                found.append(f"{where}:{line}: {module} imports {imported} (a higher layer)")
+            if imported.split(".")[0] == APART.get(module.split(".")[0]):
+                found.append(f"{where}:{line}: {module} imports {imported} (the other node)")
     return found
 
 
@@ -184,15 +126,122 @@ def test_every_module_imports_only_its_layer_and_those_below() -> None:
     assert layer_violations() == []
 
 
+def test_every_package_of_the_tree_is_in_a_layer() -> None:
+    """A new package must take its place in LAYERS (layer_violations asserts each module)."""
+    listed = {name.split(".")[1] for name in RANK if name.startswith("hevhil.")}
+    present = {p.stem for p in (ROOT / "hevhil").iterdir()
+               if (p.suffix == ".py" or (p / "__init__.py").is_file()) and p.stem != "__init__"}
+    assert present == listed
+
+
+def _tree(tmp_path: Path, files: dict[str, str]) -> Path:
+    """A fake project tree: every package of PACKAGES, plus `files` (path -> source)."""
+    for package in PACKAGES:
+        (tmp_path / package).mkdir()
+        (tmp_path / package / "__init__.py").write_text("", encoding="utf-8")
+    for name, source in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(source, encoding="utf-8")
+    return tmp_path
+
+
 @pytest.mark.parametrize(("source", "imported"), [
-    ("def late():\n    from hevhil.simulate import simulate\n", "hevhil.simulate.simulate"),
-    ("from hevhil import runner\n", "hevhil.runner"),
+    ("def late():\n    from hevhil.harness.simulate import simulate\n",
+     "hevhil.harness.simulate.simulate"),
+    ("from hevhil.harness import runner\n", "hevhil.harness.runner"),
     ("import hevhil.cli\n", "hevhil.cli"),
+    ("import hevhil.tools.monitor as m\n", "hevhil.tools.monitor"),
+    ("import importlib\nimportlib.import_module('hevhil.harness.link')\n", "hevhil.harness.link"),
+    ("__import__('hevhil.analysis.paper')\n", "hevhil.analysis.paper"),
 ])
 def test_the_layer_check_catches_a_node_that_imports_the_harness(
         tmp_path: Path, source: str, imported: str) -> None:
-    for package in ("hevhil", "plant_node", "ecu_node"):
-        (tmp_path / package).mkdir()
-    (tmp_path / "plant_node" / "node.py").write_text(source, encoding="utf-8")
-    (line,) = layer_violations(tmp_path)
-    assert line.startswith("plant_node/node.py:") and line.endswith(f"imports {imported}")
+    root = _tree(tmp_path, {"plant_node/node.py": source})
+    (line,) = layer_violations(root)
+    assert line.startswith("plant_node/node.py:")
+    assert line.endswith(f"imports {imported} (a higher layer)")
+
+
+@pytest.mark.parametrize("source", [
+    "import ecu_node", "from ecu_node.smc import Smc",
+    "def late():\n    from ecu_node import mode_manager\n",
+    "import importlib\nimportlib.import_module('ecu_node.ems')",
+])
+def test_the_layer_check_catches_a_node_that_imports_the_other(tmp_path: Path,
+                                                                source: str) -> None:
+    root = _tree(tmp_path, {"plant_node/model.py": source})
+    (line,) = layer_violations(root)
+    assert line.endswith("(the other node)")
+
+
+@pytest.mark.parametrize(("name", "source"), [
+    ("hevhil/runtime/nodes.py", "from ..harness import runner\n"),
+    ("hevhil/protocol/dbc.py", "from hevhil.runtime import clock\n"),
+    ("hevhil/config/__init__.py", "from ..protocol.dbc import load_dbc\n"),
+    ("hevhil/harness/link.py", "import importlib\nname = 'x'\nimportlib.import_module(name)\n"),
+])
+def test_the_layer_check_catches_a_lower_layer_that_climbs(tmp_path: Path, name: str,
+                                                           source: str) -> None:
+    root = _tree(tmp_path, {name: source})
+    (line,) = layer_violations(root)
+    assert line.startswith(f"{name}:")
+
+
+def test_the_layer_check_allows_lower_layers_peers_and_relative_imports(tmp_path: Path) -> None:
+    root = _tree(tmp_path, {
+        "plant_node/model.py": "import hevhil.errors\nfrom . import driveline\n"
+                               "from hevhil.runtime.nodes import start\n",
+        "hevhil/tools/report.py": "from .simulate import table\nimport plant_node.plant\n"
+                                  "from hevhil.harness import simulate\n",
+        "hevhil/protocol/codec.py": "from hevhil.canio import bus\nfrom . import dbc\n",
+    })
+    assert layer_violations(root) == []
+
+
+# -- at run time: importing a layer loads nothing above it ------------------------------------
+LOADED = """
+import importlib, sys
+for name in sys.argv[1:]:
+    importlib.import_module(name)
+print(" ".join(sorted(sys.modules)))
+"""
+
+
+def modules_of(names: tuple[str, ...], root: Path = ROOT) -> list[str]:
+    """Every module of the tree inside `names` and of their layer (`hevhil` alone is its
+    __init__), __main__ modules aside: importing one would start a node."""
+    ranks = {RANK[name] for name in names}
+    found = []
+    for path in sorted(p for name in names for p in (root / name.split(".")[0]).rglob("*.py")):
+        module = module_name(path, root)
+        inside = any(module == n or module.startswith(f"{n}.") for n in names)
+        if inside and path.stem != "__main__" and layer_of(module) in ranks:
+            found.append(module)
+    return found
+
+
+def climbing(names: tuple[str, ...], root: Path = ROOT) -> list[str]:
+    """Modules of a higher layer (or of the other node) that importing `names`' layer loaded."""
+    done = subprocess.run([sys.executable, "-c", LOADED, *modules_of(names, root)], cwd=root,
+                          capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr
+    own = max(RANK[name] for name in names)
+    apart = {APART[name] for name in names if name in APART}
+    return sorted(module for module in done.stdout.split()
+                  if (layer_of(module) or 0) > own or module.split(".")[0] in apart)
+
+
+@pytest.mark.parametrize("names", [
+    *((name,) for name in ("plant_node", "ecu_node")),
+    *(names for layer, names in LAYERS.items() if layer not in {"nodes", "benchmarks"}),
+], ids=lambda names: "+".join(names))
+def test_importing_a_layer_loads_nothing_above_it(names: tuple[str, ...]) -> None:
+    assert climbing(names) == []
+
+
+def test_the_import_probe_sees_a_submodule_that_loads_the_harness(tmp_path: Path) -> None:
+    (tmp_path / "plant_node").mkdir()
+    (tmp_path / "plant_node" / "__init__.py").write_text("import hevhil\n", encoding="utf-8")
+    (tmp_path / "plant_node" / "deep.py").write_text(
+        "import hevhil.harness.link\n", encoding="utf-8")
+    assert "hevhil.harness.link" in climbing(("plant_node",), tmp_path)

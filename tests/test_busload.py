@@ -8,7 +8,7 @@ from pathlib import Path
 import cantools
 import pytest
 
-from hevhil.busload import (
+from hevhil.tools.busload import (
     BusLoadError,
     bus_load,
     diagnostic_headroom,

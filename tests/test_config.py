@@ -8,8 +8,8 @@ import pytest
 import yaml
 
 from hevhil.config import Boolean, Choice, Integer, Number, Points, load_config, load_yaml
+from hevhil.config.paths import default_config_dir
 from hevhil.errors import ConfigError
-from hevhil.paths import default_config_dir
 
 SCHEMA = {
     "mass": Number("kg", 1000, 40000),
@@ -87,7 +87,7 @@ def test_shipped_defaults_load() -> None:
 
 
 def test_paths_under_the_working_folder_are_shown_relative(tmp_path, monkeypatch) -> None:
-    from hevhil.paths import shown
+    from hevhil.config.paths import shown
 
     (tmp_path / "dbc").mkdir()
     monkeypatch.chdir(tmp_path)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from hevhil import metrics
+from hevhil.runtime import metrics
 
 DT = 0.001
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from hevhil.cli import build_parser
-from hevhil.node_cli import node_parser
-from hevhil.runner import forwarded
+from hevhil.harness.runner import forwarded
+from hevhil.runtime.node_cli import node_parser
 
 NODE_TOKENS = ["-i", "udp_multicast", "--bus-kwargs", "port=5000", "--clock", "realtime",
                "--case", "II", "--config", "config", "--dbc", "dbc/hev_powertrain.dbc",

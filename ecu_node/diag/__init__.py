@@ -11,5 +11,5 @@
     nrc.py          negative response codes
 
 What the tester and the server agree on (CAN IDs, DIDs, DTC codes, the key algorithm) is in
-hevhil.uds, shared by both.
+hevhil.protocol.uds, shared by both.
 """

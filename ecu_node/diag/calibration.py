@@ -16,7 +16,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 from ecu_node.diag.nrc import Nrc, Refused
 from hevhil.errors import ConfigError
-from hevhil.uds.catalog import ORDERED_PAIRS, Did
+from hevhil.protocol.uds.catalog import ORDERED_PAIRS, Did
 
 Apply = Callable[[Mapping[str, float]], None]
 

@@ -35,10 +35,10 @@ from ecu_node.diag.monitors import FaultMonitors
 from ecu_node.diag.security import SecurityAccess
 from ecu_node.diag.server import Identity, UdsServer
 from ecu_node.diag.transport import DiagEndpoint, Serving
-from hevhil.dbc import Dbc
-from hevhil.uds.catalog import build_catalog
-from hevhil.uds.dtcs import FAILED_MASK, dtc_text
-from hevhil.uds.security import Secret
+from hevhil.protocol.dbc import Dbc
+from hevhil.protocol.uds.catalog import build_catalog
+from hevhil.protocol.uds.dtcs import FAILED_MASK, dtc_text
+from hevhil.protocol.uds.security import Secret
 
 
 def default_serial() -> str:

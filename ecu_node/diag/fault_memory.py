@@ -26,8 +26,8 @@ import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from hevhil.uds import dtcs as d
-from hevhil.uds.catalog import MESSAGE_NONE
+from hevhil.protocol.uds import dtcs as d
+from hevhil.protocol.uds.catalog import MESSAGE_NONE
 
 _ON_FAIL = (d.TEST_FAILED | d.TEST_FAILED_THIS_OPERATION_CYCLE | d.PENDING | d.CONFIRMED
             | d.TEST_FAILED_SINCE_LAST_CLEAR)

@@ -41,7 +41,7 @@ class LiveBoard:
         return self._latest
 
 
-# The live DIDs of hevhil.uds.catalog by name, and the field each one reads.
+# The live DIDs of hevhil.protocol.uds.catalog by name, and the field each one reads.
 READERS: dict[str, Callable[[LiveValues], float | int]] = {
     "case": lambda v: v.case,
     "mode": lambda v: v.mode,

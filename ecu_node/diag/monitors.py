@@ -20,7 +20,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from ecu_node.diag.fault_memory import FaultContext, FaultMemory
-from hevhil.uds import dtcs
+from hevhil.protocol.uds import dtcs
 
 OVERRUN_THRESHOLD = 5  # 1 % of a 1 s window of 2 ms steps
 WINDOW_STEPS = 500

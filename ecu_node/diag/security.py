@@ -16,7 +16,7 @@ import secrets
 from collections.abc import Callable
 
 from ecu_node.diag.nrc import Nrc, Refused
-from hevhil.uds.security import KEY_LENGTH, SEED_LENGTH, key_for
+from hevhil.protocol.uds.security import KEY_LENGTH, SEED_LENGTH, key_for
 
 MAX_ATTEMPTS = 3
 LOCKOUT_S = 10.0

@@ -35,10 +35,17 @@ from ecu_node.diag.fault_memory import FaultMemory, Snapshot
 from ecu_node.diag.live import READERS, LiveBoard
 from ecu_node.diag.nrc import SUPPRESSED_WHEN_FUNCTIONAL, Nrc, Refused
 from ecu_node.diag.security import SecurityAccess
-from hevhil.dbc import Dbc
-from hevhil.uds import dtcs
-from hevhil.uds.catalog import P2_SERVER_S, P2_STAR_SERVER_S, S3_SERVER_S, Catalog, Did, Session
-from hevhil.uds.security import KEY_LENGTH, LEVEL
+from hevhil.protocol.dbc import Dbc
+from hevhil.protocol.uds import dtcs
+from hevhil.protocol.uds.catalog import (
+    P2_SERVER_S,
+    P2_STAR_SERVER_S,
+    S3_SERVER_S,
+    Catalog,
+    Did,
+    Session,
+)
+from hevhil.protocol.uds.security import KEY_LENGTH, LEVEL
 
 NEGATIVE = 0x7F
 POSITIVE_OFFSET = 0x40

@@ -10,7 +10,7 @@ runs can-isotp's state machines, answers up to `max_requests` requests and sends
   the tester sends its flow control for a long answer (on 0x7E0).
 
 The bus is the caller's, opened for this alone with the receive IDs SERVER_RECEIVE_IDS
-(`hevhil.bus.open_bus(args, SERVER_RECEIVE_IDS)`), so diagnostic frames never queue in the
+(`hevhil.canio.bus.open_bus(args, SERVER_RECEIVE_IDS)`), so diagnostic frames never queue in the
 control loop's socket. Who calls `poll()` is the caller's choice:
 
 - a real-time node calls it from its own loop after the step's command has left (no wait,
@@ -34,7 +34,7 @@ import can
 
 from ecu_node.diag.server import UdsServer
 from hevhil.errors import HevhilError
-from hevhil.uds.catalog import (
+from hevhil.protocol.uds.catalog import (
     FUNCTIONAL_REQUEST_ID,
     ISOTP_PARAMS,
     PHYSICAL_REQUEST_ID,

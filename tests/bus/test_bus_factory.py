@@ -8,10 +8,10 @@ import socket
 import can
 import pytest
 
-from hevhil import bus as hbus
-from hevhil import multicast_scope
+from hevhil.canio import bus as hbus
+from hevhil.canio import multicast_scope
+from hevhil.canio.inbox import BusReader, Inbox
 from hevhil.errors import BusError
-from hevhil.inbox import BusReader, Inbox
 
 WAIT_S = 2.0  # bounded wait for a frame on the local host
 

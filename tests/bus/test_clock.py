@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from hevhil.clock import LatenessStats, Pacer, realtime_setup
-from hevhil.supervisor import Child
+from hevhil.harness.supervisor import Child
+from hevhil.runtime.clock import LatenessStats, Pacer, realtime_setup
 
 MS = 1_000_000
 

@@ -8,8 +8,8 @@ import can
 import pytest
 from cantools.autosar import apply_profile2_crc, check_profile2_crc
 
-from hevhil.codec import Decoder, EncodeError, Encoder, roundtrip
-from hevhil.dbc import load_dbc
+from hevhil.protocol.codec import Decoder, EncodeError, Encoder, roundtrip
+from hevhil.protocol.dbc import load_dbc
 
 T = 2_000_000
 SPEEDS = {"EngineSpeed": 800.0, "MotorSpeed": 1170.0, "VehicleSpeed": 20.0, "ClutchState": 1}

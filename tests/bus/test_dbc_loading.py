@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from hevhil.dbc import load_dbc
 from hevhil.errors import DbcError
+from hevhil.protocol.dbc import load_dbc
 
 DBC_PATH = Path(__file__).resolve().parents[2] / "dbc" / "hev_powertrain.dbc"
 LOOP_MESSAGES = ("ECU_Command", "PLANT_Speeds")

@@ -17,8 +17,8 @@ import can
 import pytest
 from cantools.autosar import compute_profile2_crc
 
-from hevhil.codec import Decoder, Encoder, profile2_crc
-from hevhil.dbc import COUNTER, PROTOCOL_SIGNALS, STEP, load_dbc
+from hevhil.protocol.codec import Decoder, Encoder, profile2_crc
+from hevhil.protocol.dbc import COUNTER, PROTOCOL_SIGNALS, STEP, load_dbc
 
 DBC = load_dbc()
 MESSAGES = [m.name for m in DBC.db.messages]

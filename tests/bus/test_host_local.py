@@ -22,8 +22,8 @@ from pathlib import Path
 import can
 import pytest
 
-from hevhil import bus as hbus
-from hevhil import multicast_scope
+from hevhil.canio import bus as hbus
+from hevhil.canio import multicast_scope
 from hevhil.errors import BusError
 
 LISTENER = Path(__file__).with_name("lan_listener.py")

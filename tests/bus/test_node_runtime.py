@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from hevhil.dbc import load_dbc
 from hevhil.errors import DbcError
-from hevhil.nodes import Cyclic, LoopTiming
+from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.nodes import Cyclic, LoopTiming
 
 MS = 1_000_000
 SHIPPED = Path(__file__).resolve().parents[2] / "dbc" / "hev_powertrain.dbc"

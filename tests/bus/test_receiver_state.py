@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from hevhil.receiver import CounterCheck, MessageState
+from hevhil.protocol.receiver import CounterCheck, MessageState
 
 T = 2_000_000  # ns: a 2 ms cyclic message
 MODULO = 16  # a 4-bit alive counter, as the DBC's

@@ -6,11 +6,11 @@ import can
 import pytest
 
 from hevhil import console
+from hevhil.canio.inbox import BusReader
 from hevhil.config import load_config
-from hevhil.dbc import load_dbc
-from hevhil.inbox import BusReader
-from hevhil.nodes import Started, Transmitter
-from hevhil.paths import default_config_dir, default_dbc_path
+from hevhil.config.paths import default_config_dir, default_dbc_path
+from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.nodes import Started, Transmitter
 
 
 class FlakyBus(can.BusABC):

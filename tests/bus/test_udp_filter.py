@@ -13,8 +13,8 @@ import msgpack
 import pytest
 from can.interfaces.udp_multicast.utils import pack_message
 
-from hevhil import bus as hbus
-from hevhil import multicast_scope, udp_filter
+from hevhil.canio import bus as hbus
+from hevhil.canio import multicast_scope, udp_filter
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="socket filters are Linux's")
 WAIT_S = 2.0

@@ -21,10 +21,10 @@ import math
 import numpy as np
 import pytest
 
-from hevhil import metrics
 from hevhil.cli import main
 from hevhil.config import load_config
-from hevhil.simulate import CASES, simulate
+from hevhil.harness.simulate import CASES, simulate
+from hevhil.runtime import metrics
 
 METRICS = ("friction_loss_kj", "max_jerk", "max_velocity_error_pct")
 OBSERVABLES = ("slip_duration_s", "driven_plate_dip_rpm", "clutch_torque_at_slip_start_nm",

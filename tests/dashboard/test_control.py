@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hevhil.bus import free_udp_port
-from hevhil.dashboard.control import RunControl
-from hevhil.dbc import load_dbc
+from hevhil.canio.bus import free_udp_port
+from hevhil.protocol.dbc import load_dbc
+from hevhil.tools.dashboard.control import RunControl
 
 WAIT_S = 60.0
 

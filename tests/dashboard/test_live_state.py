@@ -10,10 +10,10 @@ from pathlib import Path
 import can
 import pytest
 
-from hevhil.codec import Encoder
-from hevhil.dashboard.live import SILENCE_NS, LiveState, signal_text
-from hevhil.dashboard.timeline import COLUMNS, ROW_STEPS, JerkFilter
-from hevhil.dbc import load_dbc
+from hevhil.protocol.codec import Encoder
+from hevhil.protocol.dbc import load_dbc
+from hevhil.tools.dashboard.live import SILENCE_NS, LiveState, signal_text
+from hevhil.tools.dashboard.timeline import COLUMNS, ROW_STEPS, JerkFilter
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "watch"))
 from traffic import SIGNALS, frames  # noqa: E402

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from hevhil import cli
-from hevhil.bus import free_udp_port
-from hevhil.dashboard import control
+from hevhil.canio.bus import free_udp_port
+from hevhil.tools.dashboard import control
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from live_procs import dashboard  # noqa: E402

@@ -8,7 +8,7 @@ from collections.abc import Iterator
 import pytest
 from uds_bench import Bench, Link, close_link, open_link
 
-from hevhil.dbc import Dbc, load_dbc
+from hevhil.protocol.dbc import Dbc, load_dbc
 
 
 @pytest.fixture(scope="session")

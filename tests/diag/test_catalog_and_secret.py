@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 
 from ecu_node.diag.live import READERS
-from hevhil.dbc import load_dbc
 from hevhil.errors import ConfigError
-from hevhil.uds import catalog as c
-from hevhil.uds.security import BENCH_DEFAULT, ENVIRONMENT, key_for, resolve_secret
+from hevhil.protocol.dbc import load_dbc
+from hevhil.protocol.uds import catalog as c
+from hevhil.protocol.uds.security import BENCH_DEFAULT, ENVIRONMENT, key_for, resolve_secret
 
 
 @pytest.fixture(scope="module")

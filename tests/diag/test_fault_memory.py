@@ -6,8 +6,8 @@ from __future__ import annotations
 import pytest
 
 from ecu_node.diag.fault_memory import FaultContext, FaultMemory
-from hevhil.dbc import load_dbc
-from hevhil.uds import dtcs
+from hevhil.protocol.dbc import load_dbc
+from hevhil.protocol.uds import dtcs
 
 CONTEXT = FaultContext(time_s=3.0, mode=4, vehicle_speed_kmh=21.0)
 

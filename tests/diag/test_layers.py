@@ -16,8 +16,7 @@ for name in sys.argv[1:]:
         importlib.import_module(sub.name)
 print(" ".join(sorted(sys.modules)))
 """
-TOOLS_AND_HARNESS = {"plant_node", "hevhil.simulate", "hevhil.runner", "hevhil.monitor",
-                     "hevhil.inject", "hevhil.sweep", "hevhil.report", "hevhil.diag"}
+TOOLS_AND_HARNESS = {"plant_node", "hevhil.harness", "hevhil.tools"}
 
 
 def _loaded(*modules: str) -> set[str]:
@@ -29,11 +28,15 @@ def _loaded(*modules: str) -> set[str]:
 
 @pytest.mark.parametrize("package, forbidden", [
     ("ecu_node.diag", TOOLS_AND_HARNESS | {"udsoncan", "isotp"}),
-    ("hevhil.diag", {"ecu_node", "udsoncan", "isotp"}),
+    ("hevhil.tools.diag", {"ecu_node", "udsoncan", "isotp"}),
 ])
 def test_importing_loads_neither_the_other_side_nor_the_extra(package: str,
                                                                forbidden: set[str]) -> None:
     loaded = _loaded(package)
     assert package in loaded
-    assert {name for name in loaded if name in forbidden or name.split(".")[0] in forbidden} \
-        == set()
+    assert {name for name in loaded if _within(name, forbidden)} == set()
+
+
+def _within(module: str, packages: set[str]) -> bool:
+    """Whether `module` is one of `packages` or inside one."""
+    return any(module == p or module.startswith(f"{p}.") for p in packages)

@@ -7,8 +7,8 @@ import pytest
 
 from ecu_node.diag.fault_memory import FaultContext, FaultMemory
 from ecu_node.diag.monitors import FaultMonitors, MessageHealth
-from hevhil.dbc import load_dbc
-from hevhil.uds import dtcs
+from hevhil.protocol.dbc import load_dbc
+from hevhil.protocol.uds import dtcs
 
 CONTEXT = FaultContext(time_s=1.0, mode=0, vehicle_speed_kmh=0.0)
 HEALTHY = MessageHealth(timed_out=False, timeouts=0, crc_errors=0, counter_errors=0)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from hevhil.dbc import load_dbc
-from hevhil.uds.catalog import build_catalog
-from hevhil.uds.dtcs import dtc_table
+from hevhil.protocol.dbc import load_dbc
+from hevhil.protocol.uds.catalog import build_catalog
+from hevhil.protocol.uds.dtcs import dtc_table
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 

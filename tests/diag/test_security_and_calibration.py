@@ -7,7 +7,7 @@ import pytest
 import udsoncan
 from uds_bench import INITIAL, SECRET, Link, live_values, refused
 
-from hevhil.uds.security import key_for
+from hevhil.protocol.uds.security import key_for
 
 NRC = udsoncan.Response.Code
 

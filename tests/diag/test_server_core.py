@@ -10,7 +10,7 @@ from uds_bench import SECRET, Bench, live_values
 from ecu_node.diag.live import LiveBoard
 from ecu_node.diag.nrc import Nrc
 from ecu_node.diag.server import UdsServer
-from hevhil.uds.security import key_for
+from hevhil.protocol.uds.security import key_for
 
 VALID = [bytes.fromhex(h) for h in (
     "10 03", "10 01", "10 83", "3E 00", "3E 80", "22 F186 FD02 FD20", "22 F195", "27 01",

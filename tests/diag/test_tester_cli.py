@@ -14,10 +14,10 @@ import pytest
 from uds_bench import SECRET, Bench, live_values
 
 from ecu_node.diag.transport import Serving, serve
-from hevhil.bus import free_udp_port, open_bus
+from hevhil.canio.bus import free_udp_port, open_bus
 from hevhil.cli import main
-from hevhil.uds.catalog import SERVER_RECEIVE_IDS
-from hevhil.uds.security import ENVIRONMENT
+from hevhil.protocol.uds.catalog import SERVER_RECEIVE_IDS
+from hevhil.protocol.uds.security import ENVIRONMENT
 
 
 @dataclass

@@ -14,8 +14,8 @@ from uds_bench import TIMEOUT_S, Bench, UdsTester, bus_pair, live_values
 from ecu_node.diag.diagnostics import Diagnostics, default_serial
 from ecu_node.diag.fault_memory import FaultContext
 from ecu_node.diag.transport import DiagEndpoint, serve
-from hevhil.dbc import Dbc
-from hevhil.uds.security import BENCH_DEFAULT, Secret, key_for
+from hevhil.protocol.dbc import Dbc
+from hevhil.protocol.uds.security import BENCH_DEFAULT, Secret, key_for
 
 INITIAL = {"smc.k": 1.0, "smc.chi": 100.0, "smc.sigma": 0.5, "fuzzy_pi.kp_min": 0.0,
            "fuzzy_pi.kp_max": 39.0, "fuzzy_pi.ki_min": 0.0, "fuzzy_pi.ki_max": 225.0}

@@ -2,7 +2,7 @@
 
 `link` gives a running UDS server endpoint (ecu_node.diag) and a udsoncan client on a second
 bus handle: python-can's `virtual` bus, or `udp_multicast` on a private port (both opened with
-hevhil.bus.open_bus). Time on the server side is a clock the test moves, so the S3 timeout and
+hevhil.canio.bus.open_bus). Time on the server side is a clock the test moves, so the S3 timeout and
 the security delay are exercised without waiting. The client decodes DIDs with udsoncan's own
 codecs, typed here from the README's table, not with hevhil's.
 """
@@ -30,11 +30,11 @@ from ecu_node.diag.live import LiveBoard, LiveValues
 from ecu_node.diag.security import SecurityAccess
 from ecu_node.diag.server import Identity, UdsServer
 from ecu_node.diag.transport import Serving, serve
-from hevhil.bus import free_udp_port, open_bus
-from hevhil.dbc import Dbc
-from hevhil.uds.catalog import SERVER_RECEIVE_IDS, build_catalog
-from hevhil.uds.dtcs import dtc_table
-from hevhil.uds.security import key_for
+from hevhil.canio.bus import free_udp_port, open_bus
+from hevhil.protocol.dbc import Dbc
+from hevhil.protocol.uds.catalog import SERVER_RECEIVE_IDS, build_catalog
+from hevhil.protocol.uds.dtcs import dtc_table
+from hevhil.protocol.uds.security import key_for
 
 SECRET = b"a secret for the tests"
 SERIAL = "bench-ecu-7"

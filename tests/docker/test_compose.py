@@ -90,7 +90,7 @@ def image(compose_env: dict[str, str]):
 def test_image_imports_project(image: str) -> None:
     probe = (
         "import os, shutil, hevhil, plant_node, ecu_node, can, cantools, numpy\n"
-        "from hevhil.paths import default_config_dir, default_dbc_path\n"
+        "from hevhil.config.paths import default_config_dir, default_dbc_path\n"
         "import pwd\n"
         "print(os.getuid(), pwd.getpwuid(os.getuid()).pw_name, default_dbc_path().is_file(),\n"
         "      (default_config_dir() / 'scenario.yaml').is_file(), shutil.which('gcc'),\n"

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ecu_node.mode_manager import CLUTCH_LOCKED, Mode, ModeInputs, ModeManager, ModeParams
-from hevhil.dbc import load_dbc
+from hevhil.protocol.dbc import load_dbc
 
 P = ModeParams(v_on=20.0, hysteresis=3.0, idle_rpm=750.0, started_fraction=0.9,
                start_timeout=3.0, sync_time=0.2, slip_timeout=5.0, lock_confirm=0.05,

@@ -1,4 +1,4 @@
-"""Node processes for the fault tests (on `hevhil.supervisor`): started on a private
+"""Node processes for the fault tests (on `hevhil.harness.supervisor`): started on a private
 udp_multicast port, their output read line by line, waited on by text or exit (bounded),
 killed at the end."""
 
@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from hevhil.supervisor import Child, module_argv
+from hevhil.harness.supervisor import Child, module_argv
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -13,7 +13,7 @@ import pytest
 
 from ecu_node.__main__ import main as ecu_main
 from hevhil.cli import main as hevhil_main
-from hevhil.paths import default_config_dir
+from hevhil.config.paths import default_config_dir
 from plant_node.__main__ import main as plant_main
 
 ROOT = Path(__file__).resolve().parents[2]

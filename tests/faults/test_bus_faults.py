@@ -14,10 +14,10 @@ from pathlib import Path
 import pytest
 from procs import ROOT, bus_args, node, proc, read
 
-from hevhil.bus import free_udp_port
-from hevhil.dbc import load_dbc
-from hevhil.recording import read_log
-from hevhil.supervisor import Child
+from hevhil.canio.bus import free_udp_port
+from hevhil.canio.recording import read_log
+from hevhil.harness.supervisor import Child
+from hevhil.protocol.dbc import load_dbc
 
 START_S = 60
 DBC = load_dbc()

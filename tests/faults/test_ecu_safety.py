@@ -8,8 +8,8 @@ from ecu_node.ecu import Ecu
 from ecu_node.mode_manager import Mode
 from ecu_node.safety import EcuGuard, StepClock, StepPhase, phase_step
 from hevhil.config import load_config
-from hevhil.dbc import load_dbc
-from hevhil.nodes import safe_command
+from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.nodes import safe_command
 
 DBC = load_dbc()
 # The shipped DBC's step clock: the step numbers below are chosen for its 8-bit Step, 2 ms

@@ -6,8 +6,8 @@ import logging
 
 import pytest
 
-from hevhil.dbc import load_dbc
-from hevhil.nodes import DbcIdentity
+from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.nodes import DbcIdentity
 
 
 def said(caplog: pytest.LogCaptureFixture) -> list[str]:

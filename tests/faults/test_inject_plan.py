@@ -6,11 +6,11 @@ from pathlib import Path
 
 import pytest
 
-from hevhil.codec import Decoder, Encoder
-from hevhil.dbc import load_dbc
 from hevhil.errors import ConfigError
-from hevhil.inject import rate_ratios
-from hevhil.inject_plan import FaultHook, corrupt, forge, load_plan
+from hevhil.protocol.codec import Decoder, Encoder
+from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.fault_plan import FaultHook, corrupt, forge, load_plan
+from hevhil.tools.inject import rate_ratios
 
 ROOT = Path(__file__).resolve().parents[2]
 T = 2_000_000

@@ -11,12 +11,12 @@ import can
 import msgpack
 import pytest
 
-from hevhil import bus as hbus
-from hevhil import multicast_scope
-from hevhil.codec import Decoder, Encoder
-from hevhil.dbc import load_dbc
-from hevhil.inbox import Inbox
-from hevhil.inject_plan import corrupt
+from hevhil.canio import bus as hbus
+from hevhil.canio import multicast_scope
+from hevhil.canio.inbox import Inbox
+from hevhil.protocol.codec import Decoder, Encoder
+from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.fault_plan import corrupt
 
 WAIT_S = 2.0
 COMMAND = {"EngineTorqueReq": 100.0, "MotorTorqueReq": 50.0, "ClutchForceReq": 4000.0,
@@ -34,7 +34,7 @@ def test_default_multicast_socket_has_ttl_1_and_stays_on_the_link(monkeypatch) -
     monkeypatch.delenv("CAN_CHANNEL", raising=False)
     bus, description = hbus.open_bus(udp_args(hbus.free_udp_port()))
     try:
-        # a second handle on the bus's own socket, as hevhil.multicast_scope takes one
+        # a second handle on the bus's own socket, as hevhil.canio.multicast_scope takes one
         with socket.socket(fileno=os.dup(bus.fileno())) as sock:
             assert sock.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL) == 1
         assert "hop_limit=1" in description and hbus.MULTICAST_GROUP in description

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from hevhil.dbc import load_dbc
-from hevhil.nodes import safe_command
+from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.nodes import safe_command
 from plant_node.safety import DEFAULT_RAMP_NM_PER_S, CommandGuard, GuardState
 
 DBC = load_dbc()

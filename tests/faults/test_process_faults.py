@@ -15,10 +15,10 @@ from pathlib import Path
 import pytest
 from procs import node, read
 
-from hevhil.bus import free_udp_port
-from hevhil.dbc import load_dbc
-from hevhil.recording import read_log
-from hevhil.supervisor import Child
+from hevhil.canio.bus import free_udp_port
+from hevhil.canio.recording import read_log
+from hevhil.harness.supervisor import Child
+from hevhil.protocol.dbc import load_dbc
 
 T_MS = load_dbc().cycle_ms["ECU_Command"]
 PLANT_TICK_MS = 1.0

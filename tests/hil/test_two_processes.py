@@ -12,14 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from hevhil import runner
-from hevhil.bus import free_udp_port
+from hevhil.canio.bus import free_udp_port
 from hevhil.cli import main as hevhil_main
 from hevhil.config import load_config
-from hevhil.dbc import CONTROL_MESSAGES, load_dbc
-from hevhil.paths import default_config_dir
-from hevhil.simulate import simulate
-from hevhil.supervisor import Child, module_argv
+from hevhil.config.paths import default_config_dir
+from hevhil.harness import runner
+from hevhil.harness.simulate import simulate
+from hevhil.harness.supervisor import Child, module_argv
+from hevhil.protocol.dbc import CONTROL_MESSAGES, load_dbc
 
 ROOT = Path(__file__).resolve().parents[2]
 FLOAT_NOISE = 1e-9

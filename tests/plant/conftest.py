@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from hevhil.config import load_model
-from hevhil.schemas.vehicle import VehicleConfig
+from hevhil.config.vehicle import VehicleConfig
 
 VEHICLE_YAML = Path(__file__).resolve().parents[2] / "config" / "vehicle.yaml"
 

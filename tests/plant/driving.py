@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from hevhil.dbc import load_dbc
-from hevhil.schemas.vehicle import VehicleConfig
+from hevhil.config.vehicle import VehicleConfig
+from hevhil.protocol.dbc import load_dbc
 from plant_node.plant import Plant
 
 DT = 0.001

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from driving import DT, changed, command, run
 
-from hevhil.schemas.vehicle import VehicleConfig
+from hevhil.config.vehicle import VehicleConfig
 from plant_node.plant import Plant
 
 RPM = np.pi / 30  # rad/s per r/min

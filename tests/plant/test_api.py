@@ -9,9 +9,9 @@ import pytest
 from driving import command
 
 from hevhil.config import load_model
-from hevhil.dbc import PROTOCOL_SIGNALS, load_dbc
+from hevhil.config.vehicle import VehicleConfig
 from hevhil.errors import ConfigError
-from hevhil.schemas.vehicle import VehicleConfig
+from hevhil.protocol.dbc import PROTOCOL_SIGNALS, load_dbc
 from plant_node.clutch import ClutchState
 from plant_node.plant import Plant
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from driving import changed, command, run, transition
 
-from hevhil.schemas.vehicle import VehicleConfig
+from hevhil.config.vehicle import VehicleConfig
 from plant_node.driveline import friction_coefficient
 from plant_node.params import params_from_config
 from plant_node.plant import Plant, locate_zero

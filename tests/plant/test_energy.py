@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from driving import DT, run, transition
 
-from hevhil.schemas.vehicle import VehicleConfig
+from hevhil.config.vehicle import VehicleConfig
 from plant_node.plant import Plant
 
 LOSSES = ("shaft_damping_loss", "road_loss", "engine_friction_loss", "grade_work")

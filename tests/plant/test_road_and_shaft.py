@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from driving import DT, command, run
 
-from hevhil.schemas.vehicle import VehicleConfig
+from hevhil.config.vehicle import VehicleConfig
 from plant_node.plant import Plant
 
 MOTOR_TORQUE = 80.0  # Nm

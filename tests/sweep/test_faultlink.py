@@ -6,9 +6,9 @@ import math
 
 import pytest
 
-from hevhil.dbc import load_dbc
-from hevhil.faultlink import FaultLink, delay_steps
-from hevhil.link import Link
+from hevhil.harness.faultlink import FaultLink, delay_steps
+from hevhil.harness.link import Link
+from hevhil.protocol.dbc import load_dbc
 
 STEPS = 400
 

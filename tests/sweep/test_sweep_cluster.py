@@ -20,8 +20,8 @@ pytest.importorskip("distributed")
 pd = pytest.importorskip("pandas")
 
 from hevhil.cli import main  # noqa: E402
-from hevhil.sweep import open_client, run_on, run_serial  # noqa: E402
-from hevhil.sweep_plan import Plan, Task, load_plan  # noqa: E402
+from hevhil.tools.sweep import open_client, run_on, run_serial  # noqa: E402
+from hevhil.tools.sweep.plan import Plan, Task, load_plan  # noqa: E402
 
 SMOKE = Path(__file__).resolve().parents[2] / "sweeps" / "smoke.yaml"
 READY_TIMEOUT_S = 120      # bounded wait for the scheduler and its worker (loaded CI boxes)

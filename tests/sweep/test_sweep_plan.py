@@ -8,7 +8,7 @@ import pytest
 
 from hevhil.cli import main
 from hevhil.errors import ConfigError
-from hevhil.sweep_plan import load_plan, plant_vehicle
+from hevhil.tools.sweep.plan import load_plan, plant_vehicle
 
 SWEEPS = Path(__file__).resolve().parents[2] / "sweeps"
 

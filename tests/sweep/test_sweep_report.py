@@ -7,7 +7,7 @@ import math
 import pandas as pd
 import pytest
 
-from hevhil.sweep_report import BINS, MAX_LEVELS, cell_table
+from hevhil.tools.sweep.report import BINS, MAX_LEVELS, cell_table
 
 
 def test_each_cell_holds_the_worst_of_its_points_and_the_axes_ascend() -> None:

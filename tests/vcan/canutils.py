@@ -18,7 +18,7 @@ from pathlib import Path
 import can
 import pytest
 
-from hevhil.supervisor import Child
+from hevhil.harness.supervisor import Child
 
 VCAN_CHANNEL = "vcan0"
 # af_can lists each receiving socket's filters here, one file per kind of filter.
@@ -83,8 +83,8 @@ def _listeners(channel: str) -> int:
 
 
 class Candump:
-    """`candump -L <channel> [filters]` in the background (a `hevhil.supervisor.Child`); use as
-    a context manager.
+    """`candump -L <channel> [filters]` in the background (a `hevhil.harness.supervisor.Child`);
+    use as a context manager.
 
     `log_format=False` keeps candump's default line layout instead of -L; `options` are extra
     candump flags (e.g. `-D`: keep running while the interface is down).

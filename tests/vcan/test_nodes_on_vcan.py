@@ -7,12 +7,12 @@ up again mid-run. Lockstep is the clock for every equality here: the VM is emula
 nothing below asserts timing.
 
 The nodes run the same `main()` as `python -m plant_node` / `python -m ecu_node`, with the argv
-`hevhil run` gives them (`hevhil.runner.forwarded`), in processes forked from this one
-(`hevhil.supervisor.Child` with a target): a fresh interpreter in the guest spends about two
+`hevhil run` gives them (`hevhil.harness.runner.forwarded`), in processes forked from this one
+(`hevhil.harness.supervisor.Child` with a target): a fresh interpreter in the guest spends about two
 minutes importing cantools from the slow 9p root filesystem, a fork none. `hevhil dump` and
 `cantools decode` run the same way (their own CLI entry points). The in-process reference
-(`hevhil.simulate.simulate`, what `hevhil simulate --json` prints) runs in a forked process of
-its own, alongside the nodes.
+(`hevhil.harness.simulate.simulate`, what `hevhil simulate --json` prints) runs in a forked process
+of its own, alongside the nodes.
 
 HEVHIL_VCAN_SCENARIO_S sets the lockstep run's length (default 4 s; "full": the scenario's
 30 s, which the emulated guest takes too long for); the reference runs for the same duration
@@ -44,16 +44,16 @@ from canutils import (
     requires_vcan,
 )
 
-from hevhil import bus as hbus
+from hevhil.canio import bus as hbus
 from hevhil.cli import build_parser
-from hevhil.codec import Encoder
 from hevhil.config import load_config
-from hevhil.dbc import COUNTER, CRC, STEP, Dbc, load_dbc
-from hevhil.link import Link
-from hevhil.nodes import LoopTiming, jsonable
-from hevhil.paths import default_config_dir
-from hevhil.runner import combine, forwarded, private_port
-from hevhil.supervisor import Child
+from hevhil.config.paths import default_config_dir
+from hevhil.harness.link import Link
+from hevhil.harness.runner import combine, forwarded, private_port
+from hevhil.harness.supervisor import Child
+from hevhil.protocol.codec import Encoder
+from hevhil.protocol.dbc import COUNTER, CRC, STEP, Dbc, load_dbc
+from hevhil.runtime.nodes import LoopTiming, jsonable
 
 pytestmark = [pytest.mark.vcan, requires_vcan, pytest.mark.timeout(1500)]
 
@@ -101,7 +101,7 @@ def _cantools_main(argv: list[str]) -> int:
 
 def _reference(path: Path, duration_s: float, record_steps: int) -> int:
     """`hevhil simulate --case III --json` for `duration_s`, plus the frames it would send."""
-    from hevhil.simulate import simulate
+    from hevhil.harness.simulate import simulate
 
     link = RecordingLink(load_dbc(), record_steps)
     result = simulate(load_config(default_config_dir()), "III", link=link,
@@ -403,7 +403,7 @@ def test_injected_bad_frames_are_counted_and_ignored(lockstep_run: LockstepRun) 
     assert rejected == {"plant": {("ECU_Command", "crc"): 1},
                         "ecu": {("PLANT_Speeds", "dlc"): 1}}
     # The unknown and the extended ID never reach the decoders: each node's socket has kernel
-    # filters for exactly the standard IDs it receives (hevhil.bus.receive_filters), so there
+    # filters for exactly the standard IDs it receives (hevhil.canio.bus.receive_filters), so there
     # is nothing for the decoder's unknown_id / extended_id counters to count on socketcan.
     assert plant["ignored"] == {} and ecu["ignored"] == {}
     # None of it disturbed the run: no counter jump, no timeout, every step answered in time

@@ -12,8 +12,8 @@ import pytest
 from cantools.logreader import Parser
 from traffic import frames
 
-from hevhil.dbc import load_dbc
-from hevhil.dump import CandumpFormatter, decoded, dump
+from hevhil.protocol.dbc import load_dbc
+from hevhil.tools.dump import CandumpFormatter, decoded, dump
 
 
 def std(can_id: int, data: bytes, **kw: object) -> can.Message:

@@ -16,9 +16,9 @@ import can
 import pytest
 from traffic import default_bus
 
-from hevhil.bus import free_udp_port
-from hevhil.clock import Pacer
-from hevhil.recording import FLUSH_INTERVAL_S, read_log, sidecar_path
+from hevhil.canio.bus import free_udp_port
+from hevhil.canio.recording import FLUSH_INTERVAL_S, read_log, sidecar_path
+from hevhil.runtime.clock import Pacer
 
 RATE_HZ = 1000
 SEND_S = 3.0

@@ -4,7 +4,7 @@
 plant node (loss-free: the plant logs what it sends and every command it receives). Case I,
 whose jerk stands well above the floor that VehicleAccel's 0.02 m/s^2 resolution puts under a
 jerk computed from frames.
-The log is read twice, independently: by python-can (`hevhil.recording.read_log`, our E2E
+The log is read twice, independently: by python-can (`hevhil.canio.recording.read_log`, our E2E
 checks and DBC decode) and by `python -m cantools decode` (its own parser and decoder). Both
 must give identical metrics, and match what the plant computed live from its 1 ms trace
 within what the DBC's resolution and the 2 ms frame grid allow.
@@ -21,12 +21,12 @@ from pathlib import Path
 
 import pytest
 
-from hevhil import metrics
-from hevhil.bus import free_udp_port
+from hevhil.analysis.logtrace import trace_from_decoded, trace_from_frames
+from hevhil.canio.bus import free_udp_port
+from hevhil.canio.recording import read_log
 from hevhil.config import load_config
-from hevhil.dbc import load_dbc
-from hevhil.logtrace import trace_from_decoded, trace_from_frames
-from hevhil.recording import read_log
+from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime import metrics
 
 DURATION_S = 17.5  # the slip (about 13.4-14.5 s in case I) and the 2 s after lock
 CASE = "I"

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hevhil.codec import Encoder
-from hevhil.dbc import load_dbc
-from hevhil.logtrace import trace_from_frames
-from hevhil.trace import KMH
+from hevhil.analysis.logtrace import trace_from_frames
+from hevhil.protocol.codec import Encoder
+from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.trace import KMH
 
 STEPS = 200
 LOST_A = {50, 51}  # two in a row: the counter check counts them (LOST)

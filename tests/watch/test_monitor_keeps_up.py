@@ -13,11 +13,11 @@ from pathlib import Path
 import can
 from traffic import default_bus
 
-from hevhil.bus import free_udp_port
-from hevhil.dbc import load_dbc
-from hevhil.inbox import Inbox
-from hevhil.monitor import follow, render
-from hevhil.monitor_state import MonitorState
+from hevhil.canio.bus import free_udp_port
+from hevhil.canio.inbox import Inbox
+from hevhil.protocol.dbc import load_dbc
+from hevhil.tools.monitor import follow, render
+from hevhil.tools.monitor.state import MonitorState
 
 TRAFFIC = Path(__file__).with_name("traffic.py")
 SEND_S = 3.0

@@ -9,10 +9,10 @@ import pytest
 from rich.console import Console
 from traffic import TICK_NS, frames
 
-from hevhil.codec import Encoder
-from hevhil.dbc import load_dbc
-from hevhil.monitor import render
-from hevhil.monitor_state import MonitorState, nominal_bits
+from hevhil.protocol.codec import Encoder
+from hevhil.protocol.dbc import load_dbc
+from hevhil.tools.monitor import render
+from hevhil.tools.monitor.state import MonitorState, nominal_bits
 
 T0 = 1_700_000_000 * 10**9  # wall-clock ns, as python-can timestamps are
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import can
 import pytest
 
-from hevhil.recording import LogError, read_log
+from hevhil.canio.recording import LogError, read_log
 
 FRAMES = 40
 

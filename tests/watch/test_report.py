@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from hevhil.paper import METRIC_COLUMNS, OBSERVABLE_COLUMNS, PAPER_RATIOS, TABLE5
-from hevhil.report import VARIANTS
+from hevhil.analysis.paper import METRIC_COLUMNS, OBSERVABLE_COLUMNS, PAPER_RATIOS, TABLE5
+from hevhil.tools.report import VARIANTS
 
 pytestmark = pytest.mark.slow
 DURATION_S = 18.0  # covers every case's slip (about 13.6-14.7 s) and the 3 s after lock-up

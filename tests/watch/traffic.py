@@ -1,8 +1,8 @@
 """Real DBC traffic for the watch tests: every message at its DBC cycle time, E2E-protected.
 
 `frames(dbc, ticks)` yields the frames of `ticks` 2 ms control steps in bus order (each frame
-encoded by hevhil.codec, so counters and CRCs are the nodes' own); `send_paced` puts them on a
-bus on the 2 ms grid (clock.Pacer), as the nodes do. `python tests/watch/traffic.py PORT S`
+encoded by hevhil.protocol.codec, so counters and CRCs are the nodes' own); `send_paced` puts them
+on a bus on the 2 ms grid (clock.Pacer), as the nodes do. `python tests/watch/traffic.py PORT S`
 runs it as a separate process; `... count PORT` is the baseline receiver (a bare python-can
 `recv` loop) that prints "ready", then how many frames came until a second of silence.
 """
@@ -15,11 +15,11 @@ from collections.abc import Iterator
 
 import can
 
-from hevhil.bus import add_bus_arguments, open_bus
-from hevhil.clock import Pacer
-from hevhil.codec import Encoder
-from hevhil.dbc import Dbc, load_dbc
-from hevhil.nodes import heartbeat
+from hevhil.canio.bus import add_bus_arguments, open_bus
+from hevhil.protocol.codec import Encoder
+from hevhil.protocol.dbc import Dbc, load_dbc
+from hevhil.runtime.clock import Pacer
+from hevhil.runtime.nodes import heartbeat
 
 TICK_NS = load_dbc().control_period_ns  # the shipped DBC's control step
 SIGNALS = {

@@ -1,1 +1,0 @@
-"""Schemas of the YAML configuration files, one module per file."""

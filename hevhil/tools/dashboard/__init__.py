@@ -1,0 +1,151 @@
+"""`hevhil dashboard [bus flags] [--host H] [--port P] [--dbc FILE] [--control]`: the bench's
+ControlDesk in a browser: live plots, per-message health and every signal, from the bus.
+
+A listen-only process of its own (it never sends a frame), so it cannot slow the nodes but by
+the CPU it takes, which the benchmarks measure. Safe by default: bound to 127.0.0.1, and
+read-only; another host only when asked (with a warning), runs only with --control and the
+token it prints. This module only parses and checks: the web parts (Starlette, uvicorn) are
+the `dashboard` extra and are imported once they are known to be installed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import ipaddress
+import os
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+
+import can
+
+from hevhil.canio import bus as hbus
+from hevhil.config import load_config
+from hevhil.errors import ConfigError, HevhilError
+from hevhil.protocol.dbc import load_dbc
+
+EXTRA_MODULES = ("starlette", "uvicorn", "websockets")
+DEFAULT_PORT = 8050
+RECEIVE_BUFFER = 8 * 1024 * 1024  # bytes
+SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33)  # Linux's value; Python may not name it
+FAULTS_FOLDER = Path(__file__).resolve().parents[3] / "faults"
+
+
+def add_dashboard_arguments(parser: argparse.ArgumentParser) -> None:
+    hbus.add_bus_arguments(parser)
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address to serve on (default: %(default)s, this machine only)")
+    parser.add_argument("--port", type=int, default=DEFAULT_PORT,
+                        help="TCP port of the page (default: %(default)s; 0: any free one)")
+    parser.add_argument("--dbc", type=Path, metavar="FILE", help="DBC (default: the shipped one)")
+    parser.add_argument("--config", type=Path, metavar="DIR",
+                        help="the runs' config folder: its drive cycle is drawn as the target "
+                             "speed, which the bus does not carry (default: the shipped one)")
+    parser.add_argument("--control", action="store_true",
+                        help="also start and stop runs from the page (asks for the token "
+                             "printed at start)")
+    parser.add_argument("--faults", type=Path, metavar="DIR",
+                        help=f"--control: folder of fault plans offered (default: {FAULTS_FOLDER}"
+                             ", where there is one)")
+
+
+def missing_extra() -> str | None:
+    """The one line naming the extra to install, or None when everything is there."""
+    missing = [m for m in EXTRA_MODULES if importlib.util.find_spec(m) is None]
+    if not missing:
+        return None
+    return (f"hevhil dashboard needs {', '.join(missing)}: "
+            "pip install 'hevhil[dashboard]'")
+
+
+def check_host(host: str) -> bool:
+    """True for a loopback address; ConfigError for what is no address at all."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        raise ConfigError(f"--host: expected an IP address such as 127.0.0.1, got {host!r}"
+                          ) from None
+
+
+def deepen_receive_buffer(bus: can.BusABC) -> int:
+    """Ask for a RECEIVE_BUFFER-byte socket buffer; the size the kernel granted (0: none).
+
+    A lockstep run plays several times faster than real time (~10 k frames/s) and the default
+    buffer of ~200 kB holds only a few hundred datagrams: on a loaded host a listener that is
+    not scheduled for 30 ms would lose frames. SO_RCVBUFFORCE passes net.core.rmem_max as root;
+    otherwise the kernel caps SO_RCVBUF there.
+    """
+    try:
+        fileno = bus.fileno()
+    except (AttributeError, NotImplementedError, OSError):
+        return 0
+    if fileno is None or fileno < 0:
+        return 0
+    with socket.socket(fileno=os.dup(fileno)) as sock:  # a second handle, same socket
+        for option in (SO_RCVBUFFORCE, socket.SO_RCVBUF):
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, option, RECEIVE_BUFFER)
+                break
+            except OSError:
+                continue
+        return int(sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
+
+
+def run_dashboard(args: argparse.Namespace) -> int:
+    problem = missing_extra()
+    if problem is not None:
+        raise HevhilError(problem)
+    if not 0 <= args.port <= 65535:
+        raise ConfigError(f"--port: expected 0..65535, got {args.port}")
+    loopback = check_host(args.host)
+    if args.faults is not None and not args.faults.is_dir():
+        raise ConfigError(f"--faults: {args.faults}: no such folder")
+    dbc = load_dbc(args.dbc)
+    config = load_config(args.config)
+    from hevhil.tools.dashboard import server  # the extra is installed: now import it
+    from hevhil.tools.dashboard.control import RunControl, bus_flags, bus_plans, new_token
+    from hevhil.tools.dashboard.live import LiveState
+
+    try:
+        sock = server.listen_socket(args.host, args.port)
+    except OSError as exc:
+        raise HevhilError(f"cannot serve on {args.host}:{args.port}: "
+                          f"{exc.strerror or exc} (another dashboard? try --port)") from None
+    bus, description = hbus.open_bus(args, [m.frame_id for m in dbc.db.messages])
+    deepen_receive_buffer(bus)
+    flags = bus_flags(args)
+    hint = "hevhil run " + " ".join(flags)
+    state = LiveState(dbc, time.time_ns(), description, hint, config.scenario["drive_cycle"])
+    lock = threading.Lock()
+    dash = server.Dashboard(state, lock)
+    if args.control:
+        dash.control = RunControl(flags, bus_plans(args.faults or FAULTS_FOLDER, dbc), dbc.path)
+        dash.token = new_token()
+    notifier = can.Notifier(bus, [server.Listener(state, lock)], timeout=0.1)
+    port = sock.getsockname()[1]
+    shown_host = f"[{args.host}]" if ":" in args.host else args.host
+    url = f"http://{shown_host if loopback or args.host != '0.0.0.0' else '127.0.0.1'}:{port}/"
+    if not loopback:
+        print(f"hevhil dashboard: warning: serving on {args.host}:{port}, reachable from other "
+              "machines on that network", file=sys.stderr, flush=True)
+    print(f"hevhil dashboard: listening on {description}", file=sys.stderr, flush=True)
+    if dash.control is not None:
+        print(f"hevhil dashboard: serving {url}?token={dash.token} (--control: runs start and "
+              "stop from the page; requests without this token are refused)",
+              file=sys.stderr, flush=True)
+    else:
+        print(f"hevhil dashboard: serving {url} (read-only)", file=sys.stderr, flush=True)
+    try:
+        server.serve(server.build_app(dash, description), sock)
+    finally:
+        if dash.control is not None:
+            dash.control.stop()
+        notifier.stop()
+        bus.shutdown()
+        sock.close()
+    return 0

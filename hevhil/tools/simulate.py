@@ -1,0 +1,56 @@
+"""`hevhil simulate`: plant and ECU in one process (no bus), beside the paper's Table 5."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from hevhil.analysis.paper import CASE_NAMES, METRIC_COLUMNS, TABLE5
+from hevhil.config import load_config
+from hevhil.harness.simulate import simulate
+from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.node_cli import DEFAULT_CASE, shipped_cases
+
+
+def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--case", default=DEFAULT_CASE, choices=shipped_cases(),
+                       help="the DBC's Case value table (default: %(default)s)")
+    which.add_argument("--all", action="store_true", help="every case beside Table 5")
+    p.add_argument("--config", metavar="DIR", help="folder with vehicle/scenario/controllers.yaml")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--no-quantise", action="store_true",
+                   help="skip the DBC encode/decode between plant and ECU")
+
+
+def run_simulate(args: argparse.Namespace) -> int:
+    dbc = load_dbc()  # the DBC the in-process link encodes with
+    config = load_config(args.config)
+    cases = dbc.cases if args.all else (args.case,)
+    results = [simulate(config, case, quantise=not args.no_quantise).summary()
+               for case in cases]
+    if args.json:
+        print(json.dumps(results if args.all else results[0], indent=2))
+    else:
+        Console().print(comparison_table(results))
+    return 0
+
+
+def comparison_table(results: Sequence[dict[str, Any]]) -> Table:
+    """Our metrics beside the paper's Table 5, one row per case."""
+    table = Table(title="hevhil vs. the paper's Table 5 (ours / paper)")
+    table.add_column("case")
+    for _, title in METRIC_COLUMNS:
+        table.add_column(title, justify="right")
+    table.add_column("slip (s)", justify="right")
+    for result in results:
+        paper = TABLE5[result["case"]]
+        cells = [f"{result[key]:.3g} / {paper[key]:.4g}" for key, _ in METRIC_COLUMNS]
+        slip = f"{result['slip_start_s']:.2f}-{result['slip_end_s']:.2f}"
+        table.add_row(f"{result['case']} ({CASE_NAMES[result['case']]})", *cells, slip)
+    return table

@@ -1,0 +1,159 @@
+"""`hevhil sweep`: a plan's points run on a Dask cluster, with a progress bar.
+
+Without --scheduler a LocalCluster of worker processes (one thread each: a run is
+pure Python and holds the GIL) starts on this machine; with --scheduler the same
+tasks go to an existing cluster whose workers have hevhil installed. The shared
+configuration is scattered once; each task carries only its point. Results come
+back as they finish (`as_completed`), are sorted by point and case, and go to
+sweep_report for the table and the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+from hevhil.tools.sweep.plan import Plan, Task, load_plan
+from hevhil.tools.sweep.run import failed_columns, input_columns, run_task
+
+
+@dataclass(frozen=True)
+class SweepRun:
+    rows: list[dict]
+    wall_s: float
+    where: str            # the scheduler address the tasks ran on
+
+    @property
+    def failed(self) -> int:
+        return sum(1 for row in self.rows if row["error"])
+
+    def throughput(self) -> dict[str, float]:
+        """Points per wall second and scenario-seconds simulated per wall second."""
+        simulated = sum(row["scenario_s"] for row in self.rows)
+        cpu = sum(row["cpu_s"] for row in self.rows)
+        return {"runs": len(self.rows), "wall_s": self.wall_s,
+                "points_per_s": len(self.rows) / self.wall_s,
+                "scenario_s_per_wall_s": simulated / self.wall_s,
+                # per CPU-second of the workers: what a core does, whatever the neighbours do
+                "worker_cpu_s": cpu, "scenario_s_per_cpu_s": simulated / cpu if cpu else 0.0}
+
+
+def run_serial(plan: Plan) -> list[dict]:
+    """Every task in this process, in order (the reference the cluster must match)."""
+    return sorted((run_task(task, plan.config) for task in plan.tasks()), key=_order)
+
+
+@contextlib.contextmanager
+def open_client(scheduler: str | None, workers: int | None) -> Iterator:
+    """A Client on the given scheduler, or on a LocalCluster started (and stopped) here."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        with Client(scheduler, timeout="30s") as client:
+            yield client
+        return
+    n = workers or os.cpu_count() or 1
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
+def run_on(client, plan: Plan, on_done: Callable[[dict], None] = lambda row: None,
+           tasks: Sequence[Task] | None = None) -> SweepRun:
+    """Submit every task (default: the plan's) to `client`; gather rows as they finish."""
+    from distributed import as_completed
+
+    tasks = plan.tasks() if tasks is None else list(tasks)
+    started = time.perf_counter()
+    config = client.scatter(plan.config, broadcast=True)
+    futures = client.map(run_task, tasks, config=config, pure=False, retries=0)
+    task_of = {future.key: task for future, task in zip(futures, tasks, strict=True)}
+    rows = []
+    for future in as_completed(futures):
+        row = _row(future, task_of[future.key])
+        rows.append(row)
+        on_done(row)
+        future.release()
+    return SweepRun(sorted(rows, key=_order), time.perf_counter() - started,
+                    client.scheduler.address)
+
+
+def _row(future, task: Task) -> dict:
+    """The task's own row, or one naming what went wrong outside it (a lost worker)."""
+    try:
+        return future.result()
+    except Exception as exc:  # noqa: BLE001 - a worker died or the task did not unpickle
+        return {**input_columns(task), **failed_columns(),
+                "error": f"{type(exc).__name__}: {exc}".splitlines()[0], "wall_s": 0.0,
+                "cpu_s": 0.0}
+
+
+def _order(row: dict) -> tuple[int, str]:
+    return row["point"], row["case"]
+
+
+def run_with_progress(plan: Plan, scheduler: str | None, workers: int | None,
+                      console: Console) -> SweepRun:
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("failed {task.fields[failed]}"), TimeRemainingColumn())
+    n = len(plan.cases) * len(plan.points)
+    with open_client(scheduler, workers) as client, \
+            Progress(*columns, console=console, transient=False) as progress:
+        console.print(f"sweep {plan.source.name}: {len(plan.points)} points x "
+                      f"{len(plan.cases)} cases on {client.scheduler.address} "
+                      f"({len(client.scheduler_info()['workers'])} workers)")
+        bar = progress.add_task("running", total=n, failed=0)
+        failed = 0
+
+        def tick(row: dict) -> None:
+            nonlocal failed
+            failed += bool(row["error"])
+            progress.update(bar, advance=1, failed=failed)
+
+        return run_on(client, plan, tick)
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    from hevhil.tools.sweep.report import summary_table, write_outputs
+
+    console = Console()
+    plan = load_plan(args.plan)
+    out = Path(args.out) if args.out else Path(f"sweep-{plan.source.stem}")
+    run = run_with_progress(plan, args.scheduler, args.workers, console)
+    written = write_outputs(plan, run.rows, run.throughput(), out)
+    console.print(summary_table(plan, run.rows))
+    rate = run.throughput()
+    console.print(f"{rate['runs']} runs in {rate['wall_s']:.1f} s: {rate['points_per_s']:.3f} "
+                  f"points/s, {rate['scenario_s_per_wall_s']:.2f} scenario-s per wall-s "
+                  f"({rate['scenario_s_per_cpu_s']:.2f} per worker CPU-s)"
+                  f"{f', {run.failed} failed' if run.failed else ''}")
+    for path in written:
+        console.print(f"wrote {path}")
+    return 0
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text}")
+    return value
+
+
+def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--plan", required=True, metavar="FILE", help="sweep plan (YAML)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="existing Dask scheduler, e.g. tcp://host:8786 (default: a local cluster)")
+    p.add_argument("--workers", type=_positive, metavar="N",
+                   help="worker processes of the local cluster (default: one per core)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: ./sweep-<plan name>)")
+
