@@ -57,9 +57,10 @@ def run_case(config: Config, case: str, duration_s: float) -> tuple[dict, Record
 def ecu_step_times(config: Config, case: str, link: RecordingLink) -> dict:
     """p50/p99 of `Ecu.step` alone over the recorded run, and whether it replayed exactly."""
     from ecu_node.ecu import Ecu
+    from ecu_node.protocol import EcuProtocol
 
-    ecu = Ecu(config.vehicle.as_mapping(), config.scenario.as_mapping(), config.controllers, case)
     dbc = load_dbc()
+    ecu = Ecu(config, EcuProtocol.from_dbc(dbc), case)
     timing, command_layout = LoopTiming.from_dbc(dbc), dbc.layout("ECU_Command")
     # The plant got the command after DBC quantisation: equal to within half a raw step.
     half_step = {s.name: s.scale / 2 for s in command_layout.signals}

@@ -1,4 +1,4 @@
-"""From the validated config dicts to the controllers' parameter objects (one place).
+"""From the typed configuration to the controllers' parameter objects (one place).
 
 controllers.yaml holds gains in the units its keys name; this module converts them, together
 with the nominal vehicle data, into the small frozen dataclasses the control laws take.
@@ -9,9 +9,7 @@ compensation (on or off) by construction.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 from ecu_node.clutch_torque import ClutchModel
 from ecu_node.delay_compensation import CompensationParams
@@ -24,6 +22,8 @@ from ecu_node.mode_manager import ModeParams
 from ecu_node.params import Nominal
 from ecu_node.pi import PI
 from ecu_node.smc import SmcParams, SurfaceParams
+from hevhil.config.controllers import AntiJerk, ControllersConfig, Idle
+from hevhil.config.scenario import ScenarioConfig
 
 
 @dataclass(frozen=True)
@@ -37,57 +37,70 @@ class Calibration:
     smc: SmcParams
     gp_smc: GpSmcParams
     fuzzy: FuzzyPiParams
-    idle: Mapping[str, float]
-    anti_jerk: Mapping[str, float]
+    idle: Idle
+    anti_jerk: AntiJerk
 
 
-def calibrate(n: Nominal, scenario: Mapping[str, Any], c: Mapping[str, Any]) -> Calibration:
+def calibrate(n: Nominal, scenario: ScenarioConfig, c: ControllersConfig) -> Calibration:
     """Build every parameter object from nominal data, the scenario and controllers.yaml."""
-    sf = c["surface"]
-    surface = SurfaceParams(k=sf["k"], alpha=sf["alpha_per_s"], chi=sf["chi_nm"],
-                            sigma=sf["sigma_rad_s"])
-    dc = c["delay_compensation"]
-    compensation = CompensationParams(enabled=dc["enabled"], horizon=dc["horizon_s"],
-                                      motor_lag=n.motor_lag, rate_filter=dc["rate_filter_s"])
+    sf, dc = c.surface, c.delay_compensation
+    surface = SurfaceParams(k=sf.k, alpha=sf.alpha_per_s, chi=sf.chi_nm, sigma=sf.sigma_rad_s)
+    compensation = CompensationParams(enabled=dc.enabled, horizon=dc.horizon_s,
+                                      motor_lag=n.motor_lag, rate_filter=dc.rate_filter_s)
     smc = SmcParams(surface=surface, j_m=n.j_m, j_e=n.j_e, j_w=n.j_wheel_side, ratio=n.ratio,
                     b_m=n.b_m, b_w=n.b_w, t_max=n.motor_t_max, p_max=n.motor_p_max,
                     compensation=compensation)
-    fz, mode, dr = c["fuzzy_pi"], c["mode"], c["driver"]
     return Calibration(
-        driver=DriverParams(kp=dr["kp"], ki=dr["ki"], integral_limit=dr["integral_limit_m"],
-                            accel_filter=dr["accel_filter_s"], pedal_lag=dr["pedal_lag_s"]),
-        ems=EmsParams(engine_share=c["ems"]["engine_share"],
-                      engine_torque_limit=c["ems"]["engine_torque_limit_nm"],
-                      engine_rate=c["ems"]["engine_rate_nm_per_s"],
-                      engine_t_max=n.engine_t_max, engine_p_max=n.engine_p_max,
-                      motor_t_max=n.motor_t_max, motor_p_max=n.motor_p_max),
-        mode=ModeParams(v_on=scenario["v_e_max_kmh"], hysteresis=scenario["hysteresis_kmh"],
-                        idle_rpm=mode["idle_rpm"], started_fraction=mode["started_fraction"],
-                        start_timeout=mode["start_timeout_s"], sync_time=mode["sync_time_s"],
-                        slip_timeout=mode["slip_timeout_s"],
-                        lock_confirm=mode["lock_confirm_s"], lock_blend=mode["lock_blend_s"],
-                        retry_delay=mode["retry_delay_s"]),
-        clutch=ClutchSchedule(kiss_force=c["clutch"]["kiss_force_n"],
-                              ramp_rate=c["clutch"]["ramp_rate_n_per_s"],
-                              lock_rate=c["clutch"]["lock_rate_n_per_s"],
+        driver=_driver(c), ems=_ems(n, c), mode=_mode(scenario, c),
+        clutch=ClutchSchedule(kiss_force=c.clutch.kiss_force_n,
+                              ramp_rate=c.clutch.ramp_rate_n_per_s,
+                              lock_rate=c.clutch.lock_rate_n_per_s,
                               max_force=n.clutch_max_force),
         clutch_model=ClutchModel(torque_per_newton=n.clutch_torque_per_newton,
                                  force_lag=n.clutch_force_lag),
-        clutch_torque_source=c["clutch_torque"]["source"],
+        clutch_torque_source=c.clutch_torque.source,
         smc=smc,
         gp_smc=GpSmcParams(smc=smc, k_s=n.shaft_stiffness, b_s=n.shaft_damping,
-                           step=c["gp_smc"]["step_s"], scheme=c["gp_smc"]["scheme"]),
-        fuzzy=FuzzyPiParams(kp_min=fz["kp_min"], kp_max=fz["kp_max"], ki_min=fz["ki_min"],
-                            ki_max=fz["ki_max"], e_full=fz["e_full_scale_rad_s"],
-                            de_full=fz["de_full_scale_rad_s2"], de_filter=fz["de_filter_s"],
-                            u_min=-n.engine_fric_c0, u_max=n.engine_t_max,
-                            integral_limit=fz["integral_limit_rad"]),
-        idle=dict(c["idle"]),
-        anti_jerk=dict(c["anti_jerk"]),
+                           step=c.gp_smc.step_s, scheme=c.gp_smc.scheme),
+        fuzzy=_fuzzy(n, c),
+        idle=c.idle,
+        anti_jerk=c.anti_jerk,
     )
+
+
+def _driver(c: ControllersConfig) -> DriverParams:
+    dr = c.driver
+    return DriverParams(kp=dr.kp, ki=dr.ki, integral_limit=dr.integral_limit_m,
+                        accel_filter=dr.accel_filter_s, pedal_lag=dr.pedal_lag_s)
+
+
+def _ems(n: Nominal, c: ControllersConfig) -> EmsParams:
+    return EmsParams(engine_share=c.ems.engine_share,
+                     engine_torque_limit=c.ems.engine_torque_limit_nm,
+                     engine_rate=c.ems.engine_rate_nm_per_s,
+                     engine_t_max=n.engine_t_max, engine_p_max=n.engine_p_max,
+                     motor_t_max=n.motor_t_max, motor_p_max=n.motor_p_max)
+
+
+def _mode(scenario: ScenarioConfig, c: ControllersConfig) -> ModeParams:
+    m = c.mode
+    return ModeParams(v_on=scenario.v_e_max_kmh, hysteresis=scenario.hysteresis_kmh,
+                      idle_rpm=m.idle_rpm, started_fraction=m.started_fraction,
+                      start_timeout=m.start_timeout_s, sync_time=m.sync_time_s,
+                      slip_timeout=m.slip_timeout_s, lock_confirm=m.lock_confirm_s,
+                      lock_blend=m.lock_blend_s, retry_delay=m.retry_delay_s)
+
+
+def _fuzzy(n: Nominal, c: ControllersConfig) -> FuzzyPiParams:
+    fz = c.fuzzy_pi
+    return FuzzyPiParams(kp_min=fz.kp_min, kp_max=fz.kp_max, ki_min=fz.ki_min,
+                         ki_max=fz.ki_max, e_full=fz.e_full_scale_rad_s,
+                         de_full=fz.de_full_scale_rad_s2, de_filter=fz.de_filter_s,
+                         u_min=-n.engine_fric_c0, u_max=n.engine_t_max,
+                         integral_limit=fz.integral_limit_rad)
 
 
 def idle_governor(cal: Calibration) -> PI:
     """The engine idle-speed PI (net torque; the friction feedforward is added outside)."""
     i = cal.idle
-    return PI(i["kp"], i["ki"], -i["torque_max_nm"], i["torque_max_nm"], i["integral_limit_rad"])
+    return PI(i.kp, i.ki, -i.torque_max_nm, i.torque_max_nm, i.integral_limit_rad)

@@ -32,8 +32,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-SOURCES = ("estimate", "measured")
-UNLOCKED, SLIPPING, LOCKED = 0, 1, 2  # DBC ClutchStateTable
+from hevhil.protocol.tables import ClutchState
 
 
 @dataclass(frozen=True)
@@ -63,8 +62,8 @@ class ClutchTorqueEstimate:
 
     def torque(self, clutch_state: int, w_e: float, w_m: float, t_i: float) -> float:
         """Eq. 3 for the clutch state on the bus [Nm, DBC sign]; ``t_i`` is the lock branch."""
-        if clutch_state == LOCKED:
+        if clutch_state == ClutchState.LOCKED:
             return t_i
-        if clutch_state == SLIPPING:
+        if clutch_state == ClutchState.SLIPPING:
             return self.model.torque_per_newton * max(self.force, 0.0) * sgn(w_e - w_m)
         return 0.0

@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 from ecu_node.anti_jerk import ActiveDamper
 from ecu_node.calibration import calibrate, idle_governor
@@ -42,18 +41,15 @@ from ecu_node.ems import Ems
 from ecu_node.engagement import ramp_force, toward_full_clamp
 from ecu_node.fuzzy_pi import FuzzyPI
 from ecu_node.gp_smc import GpSlidingModeController
-from ecu_node.mode_manager import CLUTCH_LOCKED, Mode, ModeInputs, ModeManager
+from ecu_node.mode_manager import Mode, ModeInputs, ModeManager
 from ecu_node.params import KMH, RPM, nominal_from_config
+from ecu_node.protocol import EcuProtocol
 from ecu_node.smc import MotorInputs, SlidingModeController, torque_limit
+from hevhil.config import Config
 from hevhil.errors import ConfigError
+from hevhil.protocol.tables import ClutchState
 
-CASES = ("I", "II", "III")
-CONTROL_PERIOD = 0.002  # s, used for the first step (DBC GenMsgCycleTime of ECU_Command)
 REQUIRED = ("EngineSpeed", "MotorSpeed", "VehicleSpeed", "ClutchState", "ClutchTorque")
-LIMITS = {  # ECU_Command ranges from the DBC
-    "EngineTorqueReq": (0.0, 800.0), "MotorTorqueReq": (-850.0, 850.0),
-    "ClutchForceReq": (0.0, 16000.0),
-}
 MOTOR_LAWS = ("ems", "smc", "gp_smc")
 ENGINE_LAWS = ("ems", "fuzzy_pi")
 
@@ -95,21 +91,26 @@ class Cmd:
 class Ecu:
     """``step(measurements, t) -> ECU_Command signals``; ``status()`` for ECU_Status.
 
-    ``spec`` replaces Table 4's laws for ``case`` (the ablations that measure what separates
-    case III from case II); the case label still goes on the bus.
+    ``config`` is the ECU's own vehicle data, scenario and gains; ``protocol`` what it takes from
+    the DBC. ``spec`` replaces Table 4's laws for ``case`` (the ablations that measure what
+    separates case III from case II); the case label still goes on the bus.
     """
 
-    def __init__(self, vehicle: Mapping[str, Any], scenario: Mapping[str, Any],
-                 controllers: Mapping[str, Any], case: str, spec: CaseSpec | None = None) -> None:
-        if case not in CASES:
-            raise ConfigError(f"case: expected one of {', '.join(CASES)}, got {case!r}")
-        self.case = case
+    def __init__(self, config: Config, protocol: EcuProtocol, case: str,
+                 spec: CaseSpec | None = None) -> None:
+        if case not in protocol.cases:
+            raise ConfigError(f"case: expected one of {', '.join(protocol.cases)}, got {case!r}")
+        if spec is None and case not in TABLE_4:
+            raise ConfigError(f"case {case!r}: the DBC's Case table has it, but Table 4 gives "
+                              f"laws only for {', '.join(TABLE_4)}")
+        self.case, self.protocol = case, protocol
         self.spec = TABLE_4[case] if spec is None else spec
         if self.spec.motor not in MOTOR_LAWS or self.spec.engine not in ENGINE_LAWS:
             raise ValueError(f"spec: unknown law in {self.spec}")
-        self.nominal = n = nominal_from_config(vehicle, scenario)
-        self.cal = cal = calibrate(n, scenario, controllers)
-        self.cycle = DriveCycle(scenario["drive_cycle"])
+        scenario = config.scenario
+        self.nominal = n = nominal_from_config(config.vehicle, scenario)
+        self.cal = cal = calibrate(n, scenario, config.controllers)
+        self.cycle = DriveCycle(scenario.drive_cycle)
         self.modes = ModeManager(cal.mode)
         self.driver = Driver(cal.driver, n)
         self.ems = Ems(cal.ems)
@@ -117,7 +118,7 @@ class Ecu:
         self.smc = SlidingModeController(cal.smc)
         self.gp_smc = GpSlidingModeController(cal.gp_smc)
         self.fuzzy = FuzzyPI(cal.fuzzy)
-        self.damper = ActiveDamper(cal.anti_jerk["gain_nm_s_per_rad"], cal.anti_jerk["filter_s"])
+        self.damper = ActiveDamper(cal.anti_jerk.gain_nm_s_per_rad, cal.anti_jerk.filter_s)
         self.clutch = ClutchTorqueEstimate(cal.clutch_model)
         self.t_c = 0.0  # Nm, the clutch torque the motor laws take (Eq. 3; DBC sign)
         self.mode = Mode.EV
@@ -132,8 +133,8 @@ class Ecu:
 
     # -- the step -------------------------------------------------------------------------
     def step(self, measurements: Mapping[str, float], t: float) -> dict[str, float]:
-        dt = CONTROL_PERIOD if self._t_prev is None or t <= self._t_prev else t - self._t_prev
-        self._t_prev = t
+        prev, self._t_prev = self._t_prev, t
+        dt = self.protocol.control_period_s if prev is None or t <= prev else t - prev
         self.clutch.advance(self._cmd.force, dt)  # the force asked for over the last step
         m = self._read(measurements)
         self._valid = m is not None
@@ -164,11 +165,12 @@ class Ecu:
         """ECU_Status signals (DBC units)."""
         coordinated = self.spec.motor != "ems" and self.mode in (Mode.CLUTCH_SLIP,
                                                                  Mode.CLUTCH_LOCK)
+        clamp = self.protocol.clamp
         return {
-            "Case": float(CASES.index(self.case)),
+            "Case": float(self.protocol.case_codes[self.case]),
             "PlantDataInvalid": float(not self._valid),
-            "SlidingVariable": min(max(self._s if coordinated else 0.0, -327.68), 327.67),
-            "EngineSpeedTarget": min(max(self._w_e_target / RPM, 0.0), 4000.0),
+            "SlidingVariable": clamp("SlidingVariable", self._s if coordinated else 0.0),
+            "EngineSpeedTarget": clamp("EngineSpeedTarget", self._w_e_target / RPM),
         }
 
     def resync(self, mode: Mode, t: float) -> None:
@@ -264,14 +266,14 @@ class Ecu:
         ECU's own clamp-force command (``estimate``, the default) or the bus's ClutchTorque
         (``measured``).
         """
-        if self.cal.clutch_torque_source == "measured" and m.clutch_state != CLUTCH_LOCKED:
+        if self.cal.clutch_torque_source == "measured" and m.clutch_state != ClutchState.LOCKED:
             return m.t_c
         return self.clutch.torque(m.clutch_state, m.w_e, m.w_m, self._engine_model)
 
     def _motor_law(self, m: Meas, t: float, v_ref: float, a_ref: float, dt: float) -> float:
         """Case II/III motor torque on the surface of Eq. 12 (t from the slip's start)."""
         n = self.nominal
-        locked = m.clutch_state == CLUTCH_LOCKED
+        locked = m.clutch_state == ClutchState.LOCKED
         inputs = MotorInputs(x=m.w_m, x_d=v_ref / n.r_w * n.ratio,
                              x_d_rate=a_ref / n.r_w * n.ratio, t=t - self._slip_t0,
                              t_c=self.t_c, w_w=m.v / n.r_w,
@@ -312,11 +314,10 @@ class Ecu:
         return Meas(w_e=w_e * RPM, w_m=w_m * RPM, v=v_kmh * KMH, clutch_state=int(state),
                     t_c=t_c)
 
-    @staticmethod
-    def _to_dbc(cmd: Cmd, mode: Mode) -> dict[str, float]:
+    def _to_dbc(self, cmd: Cmd, mode: Mode) -> dict[str, float]:
         raw = {"EngineTorqueReq": cmd.engine if cmd.ignition else 0.0,
                "MotorTorqueReq": cmd.motor, "ClutchForceReq": cmd.force}
-        out = {k: min(max(v, LIMITS[k][0]), LIMITS[k][1]) for k, v in raw.items()}
+        out = {k: self.protocol.clamp(k, v) for k, v in raw.items()}
         out["StarterReq"] = float(cmd.starter)
         out["IgnitionReq"] = float(cmd.ignition)
         out["DriveMode"] = float(int(mode))

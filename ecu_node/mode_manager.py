@@ -1,4 +1,4 @@
-"""Mode manager: the EV -> hybrid transition as a state machine (DBC DriveMode values).
+"""Mode manager: the EV -> hybrid transition as a state machine (the DBC's DriveMode values).
 
     EV --v >= V_e_max--> ENGINE_START --engine near idle--> SPEED_SYNC --settle time-->
     CLUTCH_SLIP --ClutchState LOCKED for lock_confirm--> CLUTCH_LOCK --blend time--> HYBRID
@@ -12,22 +12,10 @@ SAFE is entered whenever plant data is invalid and left to EV once it is valid a
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import IntEnum
 
+from hevhil.protocol.tables import ClutchState, DriveMode
 
-class Mode(IntEnum):
-    """DBC value table DriveModeTable."""
-
-    EV = 0
-    ENGINE_START = 1
-    SPEED_SYNC = 2
-    CLUTCH_SLIP = 3
-    CLUTCH_LOCK = 4
-    HYBRID = 5
-    SAFE = 6
-
-
-CLUTCH_LOCKED = 2  # DBC ClutchStateTable
+Mode = DriveMode  # the modes are the DBC's DriveMode table (checked against it at load)
 
 
 @dataclass(frozen=True)
@@ -48,7 +36,7 @@ class ModeParams:
 class ModeInputs:
     vehicle_speed: float  # km/h
     engine_speed: float  # r/min
-    clutch_state: int  # DBC ClutchStateTable
+    clutch_state: int  # ClutchState
     plant_valid: bool = True
 
 
@@ -94,7 +82,7 @@ class ModeManager:
         if mode == Mode.CLUTCH_SLIP:
             # Plates that touch and break away at once have not locked: the lock counts once
             # it has held for lock_confirm.
-            if m.clutch_state != CLUTCH_LOCKED:
+            if m.clutch_state != ClutchState.LOCKED:
                 self._locked_since = None
             elif self._locked_since is None:
                 self._locked_since = t

@@ -25,6 +25,7 @@ from typing import Any
 import can
 
 from ecu_node.ecu import Ecu
+from ecu_node.protocol import EcuProtocol
 from ecu_node.safety import EcuGuard, StepClock, StepPhase
 from hevhil.errors import ConfigError
 from hevhil.protocol.codec import Decoder
@@ -48,8 +49,7 @@ class EcuNode:
         self.io = started
         config, dbc = started.config, started.dbc
         self.loop = started.timing
-        self.ecu = Ecu(config.vehicle.as_mapping(), config.scenario.as_mapping(),
-                       config.controllers, case)
+        self.ecu = Ecu(config, EcuProtocol.from_dbc(dbc), case)
         self.case_code = dbc.case_code(case)
         self.guard = EcuGuard(self.ecu, safe_command(dbc), dbc.code("ClutchState", "LOCKED"))
         self.identity = DbcIdentity(dbc, "PLANT_Heartbeat")

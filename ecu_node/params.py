@@ -1,4 +1,4 @@
-"""The ECU's nominal plant knowledge, read from the validated vehicle and scenario dicts.
+"""The ECU's nominal plant knowledge, read from the typed vehicle and scenario configuration.
 
 This is the one place that knows vehicle.yaml's key names. The control laws see only the
 small frozen dataclass below (SI units), the way a calibration engineer's ECU carries its own
@@ -8,9 +8,10 @@ copy of the vehicle data rather than a handle on the plant.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+
+from hevhil.config.scenario import ScenarioConfig
+from hevhil.config.vehicle import VehicleConfig
 
 RPM = math.pi / 30.0  # rad/s per r/min
 KMH = 1.0 / 3.6  # m/s per km/h
@@ -85,25 +86,24 @@ class Nominal:
         return self.engine_fric_c0 + self.engine_fric_c1 * w_e if w_e > 0.0 else 0.0
 
 
-def nominal_from_config(vehicle: Mapping[str, Any], scenario: Mapping[str, Any]) -> Nominal:
+def nominal_from_config(vehicle: VehicleConfig, scenario: ScenarioConfig) -> Nominal:
     """Build :class:`Nominal` from vehicle.yaml and scenario.yaml (both already validated)."""
-    box = vehicle["gearbox"]
-    veh, road, eng, mot, clu = (vehicle[k] for k in ("vehicle", "road", "engine", "motor",
-                                                     "clutch"))
-    r_o, r_i = clu["outer_radius"], clu["inner_radius"]
+    veh, road, eng, mot, clu = (vehicle.vehicle, vehicle.road, vehicle.engine, vehicle.motor,
+                                vehicle.clutch)
+    r_o, r_i = clu.outer_radius, clu.inner_radius
     r_eff = 2.0 / 3.0 * (r_o**3 - r_i**3) / (r_o**2 - r_i**2)
     return Nominal(
-        mass=veh["mass"], r_w=veh["wheel_radius"], j_w=veh["wheel_inertia"],
-        j_e=eng["inertia"], j_m=mot["inertia"], i_g=box["ratio"], i_0=box["final_drive"],
-        gravity=veh["gravity"], f_r=road["rolling_coefficient"],
-        rolling_smoothing=road["rolling_smoothing_speed"], drag_area=road["drag_area"],
-        slope=math.atan(scenario["slope_percent"] / 100.0),
-        engine_t_max=eng["max_torque"], engine_p_max=eng["max_power"],
-        engine_fric_c0=eng["friction_c0"], engine_fric_c1=eng["friction_c1"],
-        engine_lag=eng["time_constant"],
-        motor_t_max=mot["max_torque"], motor_p_max=mot["max_power"],
-        motor_lag=mot["time_constant"], clutch_max_force=clu["max_force"],
-        clutch_torque_per_newton=clu["mu0"] * r_eff * clu["friction_surfaces"],
-        clutch_force_lag=clu["force_time_constant"],
-        shaft_stiffness=vehicle["shaft"]["stiffness"], shaft_damping=vehicle["shaft"]["damping"],
+        mass=veh.mass, r_w=veh.wheel_radius, j_w=veh.wheel_inertia,
+        j_e=eng.inertia, j_m=mot.inertia, i_g=vehicle.gearbox.ratio,
+        i_0=vehicle.gearbox.final_drive, gravity=veh.gravity, f_r=road.rolling_coefficient,
+        rolling_smoothing=road.rolling_smoothing_speed, drag_area=road.drag_area,
+        slope=math.atan(scenario.slope_percent / 100.0),
+        engine_t_max=eng.max_torque, engine_p_max=eng.max_power,
+        engine_fric_c0=eng.friction_c0, engine_fric_c1=eng.friction_c1,
+        engine_lag=eng.time_constant,
+        motor_t_max=mot.max_torque, motor_p_max=mot.max_power,
+        motor_lag=mot.time_constant, clutch_max_force=clu.max_force,
+        clutch_torque_per_newton=clu.mu0 * r_eff * clu.friction_surfaces,
+        clutch_force_lag=clu.force_time_constant,
+        shaft_stiffness=vehicle.shaft.stiffness, shaft_damping=vehicle.shaft.damping,
     )

@@ -1,4 +1,4 @@
-"""Single dry clutch: its states (the DBC value table) and the lock-up merge.
+"""Single dry clutch: its states (the DBC's ClutchState table) and the lock-up merge.
 
 The friction law and capacity are in driveline.py (hot loop); the switching
 logic (which state, when) is in plant.py.
@@ -6,17 +6,10 @@ logic (which state, when) is in plant.py.
 
 from __future__ import annotations
 
-from enum import IntEnum
-
+from hevhil.protocol.tables import ClutchState
 from plant_node.params import Params
 
-
-class ClutchState(IntEnum):
-    """DBC value table ClutchStateTable."""
-
-    UNLOCKED = 0
-    SLIPPING = 1
-    LOCKED = 2
+__all__ = ["ClutchState", "merge_speeds"]  # the states are the DBC's table (checked at load)
 
 
 def merge_speeds(w_e: float, w_m: float, p: Params) -> tuple[float, float]:

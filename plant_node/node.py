@@ -194,8 +194,7 @@ class PlantNode:
                                   "wall_s": self.wall_s,
                                   "unconverged_events": self.plant.unconverged_events}
         if len(self.trace) > 1:
-            # metrics.compute takes arrays, though its hint says sequences
-            result["metrics"] = metrics.compute(arrays)  # type: ignore[arg-type]
+            result["metrics"] = metrics.compute(arrays)
             error_kmh = (arrays["v"] - arrays["v_target"]) * 3.6
             result["tracking"] = {"max_speed_error_kmh": float(abs(error_kmh).max()),
                                   "final_speed_kmh": float(arrays["v"][-1] * 3.6),

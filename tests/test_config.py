@@ -82,8 +82,34 @@ def test_missing_file_and_folder(tmp_path: Path) -> None:
 def test_shipped_defaults_load() -> None:
     config = load_config()
     assert config.folder == default_config_dir()
-    assert config.scenario["v_e_max_kmh"] == 20.0
-    assert 25.0 <= config.scenario["duration_s"] <= 35.0
+    assert config.scenario.v_e_max_kmh == 20.0
+    assert 25.0 <= config.scenario.duration_s <= 35.0
+    assert config.controllers.clutch_torque.source == "estimate"
+
+
+@pytest.mark.parametrize(("old", "new", "said"), [
+    ("kp: 6000.0", "kp: fast",
+     "driver.kp: expected a number between 0 and 1e+06 Nm s/m, got 'fast'"),
+    ("source: estimate", "source: guessed",
+     "clutch_torque.source: expected one of estimate, measured, got 'guessed'"),
+    ("  horizon_s: 0.007", "  horizon: 0.007",
+     "delay_compensation.horizon: unknown key (expected one of enabled, horizon_s, "
+     "rate_filter_s)"),
+    ("gp_smc:", "gp_smc_:", "gp_smc_: unknown key"),
+])
+def test_a_bad_controllers_yaml_is_one_line_naming_file_and_key(tmp_path: Path, old: str,
+                                                                 new: str, said: str) -> None:
+    """controllers.yaml is typed like the other two: read by attribute past the loader."""
+    for name in ("vehicle", "scenario", "controllers"):
+        text = (default_config_dir() / f"{name}.yaml").read_text(encoding="utf-8")
+        if name == "controllers":
+            assert text.count(old) == 1
+            text = text.replace(old, new)
+        (tmp_path / f"{name}.yaml").write_text(text, encoding="utf-8")
+    with pytest.raises(ConfigError) as info:
+        load_config(tmp_path)
+    text = str(info.value)
+    assert text.startswith(f"{tmp_path / 'controllers.yaml'}: {said}") and "\n" not in text
 
 
 def test_paths_under_the_working_folder_are_shown_relative(tmp_path, monkeypatch) -> None:

@@ -49,7 +49,9 @@ import cantools
 from can.io.generic import FileIOMessageWriter, MessageWriter
 
 from hevhil import __version__
+from hevhil.config import Config
 from hevhil.errors import HevhilError
+from hevhil.protocol.dbc import Dbc
 
 FORMATS = {".log": "candump -l", ".asc": "Vector ASC", ".blf": "Vector BLF"}
 FLUSH_INTERVAL_S = 0.25
@@ -152,8 +154,8 @@ def _flush(writer: MessageWriter) -> None:
         writer.file.flush()
 
 
-def write_sidecar(path: Path | str, *, case: str | None = None, config: Any = None,
-                  dbc: Any = None, bus: str | None = None, role: str | None = None,
+def write_sidecar(path: Path | str, *, case: str | None = None, config: Config | None = None,
+                  dbc: Dbc | None = None, bus: str | None = None, role: str | None = None,
                   extra: Mapping[str, Any] | None = None) -> Path:
     """Write `path`.json describing the run that made the log at `path`."""
     path = Path(path)
@@ -168,9 +170,8 @@ def write_sidecar(path: Path | str, *, case: str | None = None, config: Any = No
     if dbc is not None:
         info["dbc"] = {"path": str(dbc.path), "hash32": f"0x{dbc.hash32:08X}"}
     if config is not None:
-        info["config"] = config.as_dict() if hasattr(config, "as_dict") else dict(config)
-        if getattr(config, "folder", None) is not None:
-            info["config_folder"] = str(config.folder)
+        info["config"] = config.as_dict()
+        info["config_folder"] = str(config.folder)
     info.update(extra or {})
     target = sidecar_path(path)
     target.write_text(json.dumps(info, indent=2, default=str) + "\n", encoding="utf-8")

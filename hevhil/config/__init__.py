@@ -1,8 +1,9 @@
 """Load the YAML configuration of a run: vehicle, scenario and controllers, from one folder.
 
-vehicle.yaml and scenario.yaml become typed models (`vehicle`, `scenario`), read by attribute from
-here on; controllers.yaml is checked against its dict schema and handed on as a dict. A bad
-file is one `ConfigError` line naming the file and the dotted key (`hevhil.config.schema`).
+vehicle.yaml, scenario.yaml and controllers.yaml become typed, frozen models (`vehicle`,
+`scenario`, `controllers`), read by attribute from here on. A bad file is one `ConfigError`
+line naming the file and the dotted key (`hevhil.config.schema`). `load_yaml` checks the
+plans (fault and sweep plans) against a dict schema and hands back a dict.
 """
 
 from __future__ import annotations
@@ -14,6 +15,9 @@ from typing import Any
 
 import yaml
 
+from hevhil.config import controllers
+from hevhil.config.controllers import ControllersConfig
+from hevhil.config.paths import default_config_dir
 from hevhil.config.scenario import ScenarioConfig
 from hevhil.config.schema import (
     Boolean,
@@ -63,12 +67,12 @@ class Config:
 
     vehicle: VehicleConfig
     scenario: ScenarioConfig
-    controllers: dict[str, Any]
+    controllers: ControllersConfig
     folder: Path
 
     def as_dict(self) -> dict[str, Any]:
         return {"vehicle": self.vehicle.model_dump(), "scenario": self.scenario.model_dump(),
-                "controllers": self.controllers}
+                "controllers": self.controllers.model_dump()}
 
 
 CONFIG_FILES = ("vehicle", "scenario", "controllers")
@@ -80,19 +84,15 @@ def load_config(folder: Path | str | None = None) -> Config:
     A folder given by the user must hold all three files, so what runs is
     always what the folder says (no silent mixing with the defaults).
     """
-    from hevhil.config import controllers
-    from hevhil.config.paths import default_config_dir
-
     base = Path(folder) if folder is not None else default_config_dir()
     if not base.is_dir():
         raise ConfigError(f"{base}: config folder not found")
     vehicle = load_model(base / "vehicle.yaml", VehicleConfig)
     scenario = load_model(base / "scenario.yaml", ScenarioConfig)
-    where = str(base / "controllers.yaml")
-    controller_gains = load_yaml(where, controllers.SCHEMA)
-    controllers.check(controller_gains, where)
+    gains = load_model(base / "controllers.yaml", ControllersConfig)
+    controllers.check(gains, str(base / "controllers.yaml"))
     check_across_files(vehicle, scenario, str(base / "scenario.yaml"))
-    return Config(vehicle, scenario, controller_gains, base)
+    return Config(vehicle, scenario, gains, base)
 
 
 def check_across_files(vehicle: VehicleConfig, scenario: ScenarioConfig, where: str) -> None:

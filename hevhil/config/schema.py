@@ -2,9 +2,10 @@
 
 A file's schema is a pydantic model (`Section`) whose fields are annotated with a leaf
 (`Number`, `Integer`, `Boolean`, `Choice`, `Points`: the value's type, unit and range) and
-whose nested models are its sections; vehicle.yaml and scenario.yaml are such typed models
-(`hevhil.config`). A schema may also be written as a nested dict of leaves (controllers.yaml,
-fault and sweep plans): `validate` makes it a model of the same kind and hands back a dict.
+whose nested models are its sections; vehicle.yaml, scenario.yaml and controllers.yaml are
+such typed models (`hevhil.config`). A schema may also be written as a nested dict of leaves
+(the fault and sweep plans): `validate` makes it a model of the same kind and hands back a
+dict.
 Either way `ConfigError` says in one line which file and which dotted key is wrong: unknown
 keys, missing keys, wrong types and out-of-range values all stop the program before anything
 runs.
@@ -15,7 +16,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import Annotated, Any, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
@@ -134,24 +134,9 @@ class _Invalid(ValueError):
 
 
 class Section(BaseModel):
-    """A file or a section of one: its keys are attributes, unknown keys are refused.
-
-    It also reads like a mapping (`section["key"]`, `dict(section)`), which the controller
-    modules do with the files they are handed."""
+    """A file or a section of one: its keys are attributes (frozen), unknown keys are refused."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=False)
-
-    def __getitem__(self, key: str) -> Any:
-        if key not in type(self).model_fields:
-            raise KeyError(key)
-        return getattr(self, key)
-
-    def keys(self) -> list[str]:
-        return list(type(self).model_fields)
-
-    def as_mapping(self) -> Mapping[str, Any]:
-        """A read-only mapping view (its sections stay Sections, which read like mappings)."""
-        return MappingProxyType(dict(self.__dict__))
 
 
 def checked(model: type[SectionT], data: Any, where: str, prefix: str = "") -> SectionT:

@@ -1,77 +1,81 @@
 """Plant and ECU wired directly in one process, for reports, tests and sweeps.
 
-The order of one control step is the one the two nodes follow over a bus in
-lockstep: plant measurements -> PLANT frames -> ECU step -> ECU_Command frame ->
-two 1 ms plant steps. With `quantise=True` every value crosses the same DBC
-encode/decode the bus applies, so a lockstep run over CAN must give the same
-trace to floating-point noise.
+The order of one control step is the one the two nodes follow over a bus in lockstep: plant
+measurements -> PLANT frames -> ECU step -> ECU_Command frame -> the plant steps of one control
+period. The period comes from the DBC (`LoopTiming`, as in the nodes), so a DBC with another
+control period runs here at that period too. With `quantise=True` every value crosses the
+same DBC encode/decode the bus applies, so a lockstep run over CAN must give the same trace to
+floating-point noise.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from ecu_node.ecu import CaseSpec, Ecu
+from ecu_node.protocol import EcuProtocol
 from hevhil.config import Config
+from hevhil.config.vehicle import VehicleConfig
 from hevhil.harness.link import DirectLink, Link
+from hevhil.protocol.dbc import Dbc, load_dbc
 from hevhil.runtime import metrics
 from hevhil.runtime.drive_cycle import target_speed_kmh
+from hevhil.runtime.nodes import LoopTiming
 from hevhil.runtime.trace import Trace
-
-PLANT_DT = 0.001        # plant step [s]
-STEPS_PER_CONTROL = 2   # the ECU closes the loop every 2 ms (DBC cycle time)
-CASES = ("I", "II", "III")
+from plant_node.plant import Plant
 
 
 @dataclass
 class SimResult:
     case: str
-    metrics: dict
+    metrics: dict[str, Any]
     trace: dict[str, np.ndarray] = field(repr=False)
-    energy: dict = field(default_factory=dict, repr=False)
+    energy: dict[str, float] = field(default_factory=dict, repr=False)
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         return {"case": self.case, **self.metrics}
 
 
-def simulate(config: Config, case: str, *, quantise: bool = True, link: Link | None = None,
-             duration_s: float | None = None, plant_vehicle: dict | None = None,
-             spec: object | None = None) -> SimResult:
+def simulate(config: Config, case: str, *, dbc: Dbc | None = None, quantise: bool = True,
+             link: Link | DirectLink | None = None, duration_s: float | None = None,
+             plant_vehicle: VehicleConfig | None = None,
+             spec: CaseSpec | None = None) -> SimResult:
     """Run one case of the scenario in process and return its metrics and trace.
 
-    `plant_vehicle` gives the plant other parameters than the ECU's nominal
-    `config.vehicle` (robustness sweeps: the ECU keeps its model, the plant varies).
-    `spec` (an `ecu_node.ecu.CaseSpec`) replaces the case's laws (the ablations).
+    `dbc` is the protocol (default: the shipped DBC); a given `link` must speak the same one.
+    `plant_vehicle` gives the plant other parameters than the ECU's nominal `config.vehicle`
+    (robustness sweeps: the ECU keeps its model, the plant varies). `spec` replaces the
+    case's laws (the ablations).
     """
-    from ecu_node.ecu import Ecu
-    from plant_node.plant import Plant
-
+    dbc = load_dbc() if dbc is None else dbc
+    timing = LoopTiming.from_dbc(dbc)
     scenario = config.scenario
     plant = Plant(config.vehicle if plant_vehicle is None else plant_vehicle,
-                  initial_speed_kmh=scenario["drive_cycle"][0][1])
-    ecu = Ecu(config.vehicle, scenario, config.controllers, case, spec)  # type: ignore[arg-type]
+                  initial_speed_kmh=scenario.drive_cycle[0][1])
+    ecu = Ecu(config, EcuProtocol.from_dbc(dbc), case, spec)
     if link is None:
-        link = Link.from_default_dbc() if quantise else DirectLink()
-    duration = scenario["duration_s"] if duration_s is None else duration_s
-    slope = math.atan(scenario["slope_percent"] / 100.0)
+        link = Link(dbc) if quantise else DirectLink()
+    slope = math.atan(scenario.slope_percent / 100.0)
+    steps, dt = timing.steps_per_control, timing.plant_dt
     trace = Trace()
-    n_control = round(duration / (PLANT_DT * STEPS_PER_CONTROL))
+    n_control = timing.control_steps(scenario.duration_s if duration_s is None else duration_s)
     t_c_ecu = np.empty(n_control)  # the clutch torque the ECU's motor laws took, per step
     for k in range(n_control):
-        t_k = k * STEPS_PER_CONTROL * PLANT_DT
         seen = link.plant_to_ecu(plant.measurements(), k)
-        commands = link.ecu_to_plant(ecu.step(seen, t_k), k)
+        commands = link.ecu_to_plant(ecu.step(seen, timing.step_time(k)), k)
         t_c_ecu[k] = ecu.t_c
-        for _ in range(STEPS_PER_CONTROL):
-            plant.step(commands, PLANT_DT, slope=slope)
-            trace.record(plant.t, target_speed_kmh(scenario["drive_cycle"], plant.t),
+        for _ in range(steps):
+            plant.step(commands, dt, slope=slope)
+            trace.record(plant.t, target_speed_kmh(scenario.drive_cycle, plant.t),
                          plant.measurements(), commands)
     arrays = trace.arrays()
     # The clutch torque the ECU's motor laws took at t_k, beside the plant's at t_k (the sample
     # the step's measurements came from), held to the next control step.
-    index = np.minimum((np.arange(len(trace)) + 1) // STEPS_PER_CONTROL, n_control - 1)
+    index = np.minimum((np.arange(len(trace)) + 1) // steps, n_control - 1)
     arrays["T_c_ecu"] = t_c_ecu[index]
     return SimResult(case=case, metrics=metrics.compute(arrays), trace=arrays,
                      energy=plant.energy())

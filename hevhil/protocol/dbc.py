@@ -10,7 +10,8 @@ in-process link and the tools use, read from the file and nowhere restated:
   counts);
 - the alive-counter and Step moduli, from those signals' lengths;
 - the value tables as enums (DriveMode, ClutchState, Case) and the cases the ECU can run
-  (the Case table's labels inside the signal's range);
+  (the Case table's labels inside the signal's range); the tables the code switches on
+  (`hevhil.protocol.tables`: DriveMode, ClutchState) must be the DBC's, or it is refused;
 - the control period: the cycle time of the messages both nodes send every control step.
   A DBC where those differ, or where a slower message is not a whole number of control
   steps, is refused: the loops run at the DBC's period, but at one period.
@@ -25,6 +26,7 @@ import enum
 import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from enum import IntEnum
 from pathlib import Path
 
 import cantools
@@ -33,6 +35,7 @@ from cantools.database.can import Message
 from hevhil.config.paths import default_dbc_path
 from hevhil.errors import DbcError
 from hevhil.protocol.layout import MessageLayout, message_layout, value_table
+from hevhil.protocol.tables import TYPED_TABLES
 
 CRC, COUNTER, STEP = "CRC", "AliveCounter", "Step"
 E2E_SIGNALS = (CRC, COUNTER)  # the profile-2 layout every frame must carry
@@ -98,6 +101,15 @@ class Dbc:
             raise DbcError(f'{self.path}: no value table for signal "{signal}" (expected one '
                            f"of {', '.join(sorted(self.enums))})") from None
 
+    def check_table(self, signal: str, expected: type[IntEnum]) -> None:
+        """Refuse, in one line, a DBC whose `signal` values (`labels`) are not `expected` (the
+        typed enum the code switches on, `hevhil.protocol.tables`)."""
+        table = self.labels(signal)
+        ours = {member.name: int(member.value) for member in expected}
+        if table != ours:
+            raise DbcError(f'{self.path}: signal "{signal}": value table {_listed(table)}, but '
+                           f"{expected.__module__}.{expected.__qualname__} is {_listed(ours)}")
+
     def code(self, signal: str, label: str) -> int:
         """The number of `label` in `signal`'s value table (e.g. DriveMode SAFE -> 6)."""
         table = self.enum(signal)
@@ -107,13 +119,17 @@ class Dbc:
             raise DbcError(f'{self.path}: signal "{signal}" has no value "{label}" (expected '
                            f"one of {', '.join(table.__members__)})") from None
 
+    def labels(self, signal: str) -> dict[str, int]:
+        """`signal`'s value table inside the signal's range (a RESERVED code beyond it is no
+        value the signal can take)."""
+        layout = next(s for m in self.layouts.values() for s in m.signals if s.name == signal)
+        return {member.name: int(member.value) for member in self.enum(signal)
+                if layout.minimum <= member.value <= layout.maximum}
+
     @property
     def cases(self) -> tuple[str, ...]:
         """The controller cases: the Case value table's labels inside the signal's range."""
-        signal = next(s for m in self.layouts.values() for s in m.signals
-                      if s.name == CASE_SIGNAL)
-        return tuple(member.name for member in self.enum(CASE_SIGNAL)
-                     if signal.minimum <= member.value <= signal.maximum)
+        return tuple(self.labels(CASE_SIGNAL))
 
     def case_code(self, case: str) -> int:
         """The Case number of a case label; an unknown label lists the valid ones."""
@@ -139,6 +155,12 @@ class Dbc:
                            f"(expected one of {', '.join(self.nodes)})")
 
 
+def _listed(table: Mapping[str, int]) -> str:
+    """A value table as the DBC writes it: '0 "EV" 1 "ENGINE_START" ...'."""
+    return " ".join(f'{value} "{name}"' for name, value in sorted(table.items(),
+                                                                  key=lambda item: item[1]))
+
+
 def load_dbc(path: Path | str | None = None) -> Dbc:
     """Read and check the DBC at `path` (default: the project's own)."""
     path = Path(path) if path is not None else default_dbc_path()
@@ -160,12 +182,15 @@ def load_dbc(path: Path | str | None = None) -> Dbc:
         cycle_ms[message.name], data_id[message.name] = _check_message(path, message)
     # The hash covers the bytes on disk, so two nodes agree only on the very same file.
     hash32 = int.from_bytes(hashlib.sha256(raw).digest()[:4], "big")
-    return Dbc(db, path, hash32, cycle_ms, data_id, protocol_version=_version(path, db.version),
-               layouts={m.name: message_layout(m) for m in db.messages},
-               enums=_value_tables(path, db.messages),
-               counter_modulo=_modulo(path, db.messages, COUNTER),
-               step_modulo=_modulo(path, db.messages, STEP),
-               control_period_ns=_control_period_ms(path, db, cycle_ms) * NS_PER_MS)
+    dbc = Dbc(db, path, hash32, cycle_ms, data_id, protocol_version=_version(path, db.version),
+              layouts={m.name: message_layout(m) for m in db.messages},
+              enums=_value_tables(path, db.messages),
+              counter_modulo=_modulo(path, db.messages, COUNTER),
+              step_modulo=_modulo(path, db.messages, STEP),
+              control_period_ns=_control_period_ms(path, db, cycle_ms) * NS_PER_MS)
+    for signal, typed in TYPED_TABLES.items():
+        dbc.check_table(signal, typed)
+    return dbc
 
 
 def _version(path: Path, version: str | None) -> int:

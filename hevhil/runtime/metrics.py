@@ -65,12 +65,16 @@ the ECU takes its engine model whatever its source, see ecu_node/clutch_torque.p
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
-SLIPPING = 1
-LOCKED = 2
+from hevhil.protocol.tables import ClutchState
+
+Columns = Mapping[str, np.ndarray]  # a trace's columns by name (`Trace.arrays()`)
+
+SLIPPING, LOCKED = int(ClutchState.SLIPPING), int(ClutchState.LOCKED)  # the trace's clutch_state
 JERK_CUTOFF_HZ = 10.0
 AFTER_LOCK_S = 0.5
 MOTOR_AFTER_S = 3.0
@@ -143,7 +147,7 @@ def slip_phase(t: np.ndarray, clutch_state: np.ndarray) -> tuple[float, float]:
     return float(t[start]), float(t[-1])
 
 
-def compute(trace: Mapping[str, Sequence[float]]) -> dict:
+def compute(trace: Columns) -> dict[str, Any]:
     """Metrics and observables of one run from its trace.
 
     The trace holds equal-length columns: t [s], w_e, w_m [rad/s], v, v_target [m/s],
@@ -178,7 +182,7 @@ def compute(trace: Mapping[str, Sequence[float]]) -> dict:
     }
 
 
-def _velocity_errors(trace: Mapping[str, Sequence[float]], t: np.ndarray, t1: float,
+def _velocity_errors(trace: Columns, t: np.ndarray, t1: float,
                      slip: np.ndarray, after: np.ndarray) -> dict[str, float]:
     """The engagement's own velocity error over the slip and after it, and the absolute one
     over the slip [% of the target speed]."""
@@ -197,7 +201,7 @@ def _velocity_errors(trace: Mapping[str, Sequence[float]], t: np.ndarray, t1: fl
             "max_velocity_error_after_lock_pct": largest(own, after)}
 
 
-def _clutch_torque_error(trace: Mapping[str, Sequence[float]], t_c: np.ndarray,
+def _clutch_torque_error(trace: Columns, t_c: np.ndarray,
                          slip: np.ndarray) -> dict[str, float]:
     """The ECU's clutch torque against the plant's where the trace has it, over ``slip``."""
     if "T_c_ecu" not in trace or not slip.any():
@@ -230,7 +234,7 @@ def _dip(t: np.ndarray, w_m: np.ndarray, t_c: np.ndarray, t1: float,
             "clutch_torque_at_slip_start_nm": float(t_c[after][bottom])}
 
 
-def _motor_after_lock(trace: Mapping[str, Sequence[float]], t: np.ndarray, t2: float) -> float:
+def _motor_after_lock(trace: Columns, t: np.ndarray, t2: float) -> float:
     motor = trace["T_m"] if "T_m" in trace else trace.get("MotorTorqueReq")
     end = t2 + MOTOR_AFTER_S
     span = (t > end - MOTOR_MEAN_S) & (t <= end)
@@ -239,7 +243,7 @@ def _motor_after_lock(trace: Mapping[str, Sequence[float]], t: np.ndarray, t2: f
     return float(np.mean(np.asarray(motor, dtype=float)[span]))
 
 
-def _no_slip(t: np.ndarray, accel: np.ndarray) -> dict:
+def _no_slip(t: np.ndarray, accel: np.ndarray) -> dict[str, Any]:
     nan = math.nan
     whole = jerk(t, accel) if t.size > 200 else np.zeros(1)
     return {"friction_loss_kj": nan, "max_jerk": nan, "max_velocity_error_pct": nan,

@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from rich.console import Console
@@ -45,10 +46,9 @@ from hevhil.analysis.paper import (
 from hevhil.canio.recording import read_log
 from hevhil.config import Config, load_config
 from hevhil.errors import HevhilError
-from hevhil.protocol.dbc import load_dbc
+from hevhil.protocol.dbc import Dbc, load_dbc
 from hevhil.runtime import metrics
 
-CASES = ("I", "II", "III")
 DEFAULT_OUT = Path("report")
 
 
@@ -73,22 +73,23 @@ def add_report_arguments(parser: argparse.ArgumentParser) -> None:
                         help="folder with vehicle/scenario/controllers.yaml")
     parser.add_argument("--duration", type=float, metavar="S",
                         help="simulated seconds per case (default: the scenario's duration_s)")
-    parser.add_argument("--jobs", type=int, default=min(len(CASES), os.cpu_count() or 1),
+    parser.add_argument("--jobs", type=int, default=min(len(TABLE5), os.cpu_count() or 1),
                         metavar="N", help="cases simulated in parallel (default: %(default)s)")
     parser.add_argument("--no-ablations", action="store_true",
                         help="skip the two runs that take III's novelties one at a time")
 
 
 def run_report(args: argparse.Namespace) -> int:
-    config = load_config(args.config)
+    config, dbc = load_config(args.config), load_dbc()
+    cases = report_cases(dbc)
     ablations: list[CaseResult] = []
     if args.from_log:
-        results = from_logs(args.from_log, config)
+        results = from_logs(args.from_log, config, dbc, cases)
     else:
-        runs = simulate_cases(config, args.duration, max(1, args.jobs),
+        runs = simulate_cases(config, cases, args.duration, max(1, args.jobs),
                               ablations=not args.no_ablations)
-        results, ablations = runs[:len(CASES)], runs[len(CASES):]
-    written = write_report(results, args.out, ablations)
+        results, ablations = runs[:len(cases)], runs[len(cases):]
+    written = write_report(results, args.out, dbc, ablations)
     from hevhil.tools.simulate import comparison_table
 
     console = Console()
@@ -147,18 +148,26 @@ VARIANT_EXTRA = {VARIANTS[2][0]: (("clutch_torque_error_rms_nm", "T_c error rms 
                                   ("clutch_torque_error_max_nm", "T_c error max (Nm)"))}
 
 
-def runs_to_make(ablations: bool) -> list[Run]:
-    cases = [Run(case, case) for case in CASES]
-    return cases + ([run for _, _, runs in VARIANTS for run in runs] if ablations else [])
+def report_cases(dbc: Dbc) -> tuple[str, ...]:
+    """The DBC's cases, each of which the paper's Table 5 must have (the report compares)."""
+    missing = [case for case in dbc.cases if case not in TABLE5]
+    if missing:
+        raise ReportError(f"{dbc.path}: case {missing[0]!r} of the Case value table is not in "
+                          f"the paper's Table 5 ({', '.join(TABLE5)}): nothing to compare it with")
+    return dbc.cases
+
+
+def runs_to_make(cases: Sequence[str], ablations: bool) -> list[Run]:
+    runs = [Run(case, case) for case in cases]
+    return runs + ([run for _, _, variant in VARIANTS for run in variant] if ablations else [])
 
 
 def run_config(config: Config, run: Run) -> Config:
     """``config`` with the run's controller settings changed."""
-    if not run.settings:
-        return config
-    controllers = {name: dict(section) for name, section in config.controllers.items()}
-    for section, key, value in run.settings:
-        controllers[section][key] = value
+    controllers = config.controllers
+    for name, key, value in run.settings:
+        section = getattr(controllers, name).model_copy(update={key: value})
+        controllers = controllers.model_copy(update={name: section})
     return replace(config, controllers=controllers)
 
 
@@ -174,15 +183,15 @@ def _simulate_run(config: Config, run: Run, duration_s: float | None) -> CaseRes
     return CaseResult(run.label, result.metrics, result.trace, "in-process simulation")
 
 
-def simulate_cases(config: Config, duration_s: float | None, jobs: int,
+def simulate_cases(config: Config, cases: Sequence[str], duration_s: float | None, jobs: int,
                    ablations: bool = False) -> list[CaseResult]:
-    """The three cases (and the ablations), `jobs` at a time, with a progress bar."""
-    runs = runs_to_make(ablations)
+    """The cases (and the ablations), `jobs` at a time, with a progress bar."""
+    runs = runs_to_make(cases, ablations)
     columns = (SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
                TextColumn("{task.completed}/{task.total} runs"), TimeElapsedColumn())
     results: dict[str, CaseResult] = {}
     with Progress(*columns, transient=False) as progress:
-        task = progress.add_task("simulating cases I, II, III", total=len(runs))
+        task = progress.add_task(f"simulating cases {', '.join(cases)}", total=len(runs))
         if jobs == 1:
             for run in runs:
                 results[run.label] = _simulate_run(config, run, duration_s)
@@ -197,12 +206,12 @@ def simulate_cases(config: Config, duration_s: float | None, jobs: int,
     return [results[run.label] for run in runs]
 
 
-def from_logs(paths: Sequence[Path], config: Config) -> list[CaseResult]:
+def from_logs(paths: Sequence[Path], config: Config, dbc: Dbc,
+              cases: Sequence[str]) -> list[CaseResult]:
     """One result per recorded run; each log must hold one case's transition."""
-    dbc = load_dbc()
     results: dict[str, CaseResult] = {}
     for path in paths:
-        rebuilt = trace_from_frames(read_log(path), dbc, config.scenario["drive_cycle"])
+        rebuilt = trace_from_frames(read_log(path), dbc, config.scenario.drive_cycle)
         if not rebuilt.trace:
             raise ReportError(f"{path}: no PLANT_Speeds frame: not a log of a hevhil run")
         case = rebuilt.case or _sidecar_case(path)
@@ -215,7 +224,7 @@ def from_logs(paths: Sequence[Path], config: Config) -> list[CaseResult]:
             if rebuilt.rows_filled else ""
         results[case] = CaseResult(case, metrics.compute(rebuilt.trace), rebuilt.trace,
                                    f"{path.name}{filled}")
-    return [results[case] for case in CASES if case in results]
+    return [results[case] for case in cases if case in results]
 
 
 def _sidecar_case(path: Path) -> str | None:
@@ -226,7 +235,7 @@ def _sidecar_case(path: Path) -> str | None:
         return None
 
 
-def write_report(results: Sequence[CaseResult], out: Path,
+def write_report(results: Sequence[CaseResult], out: Path, dbc: Dbc,
                  ablations: Sequence[CaseResult] = ()) -> list[Path]:
     """table5.md, table5.json and the PNGs into `out`; returns the paths written."""
     from hevhil.analysis.plots import case_figure, jerk_figure
@@ -241,9 +250,9 @@ def write_report(results: Sequence[CaseResult], out: Path,
     figures.append(jerk_figure({r.case: r.trace for r in results},
                                out / "jerk_all_cases.png", sources))
     md, js = out / "table5.md", out / "table5.json"
-    md.write_text(markdown(results, ablations), encoding="utf-8")
-    js.write_text(json.dumps(_jsonable(as_json(results, figures, ablations)), indent=2) + "\n",
-                  encoding="utf-8")
+    md.write_text(markdown(results, dbc, ablations), encoding="utf-8")
+    js.write_text(json.dumps(_jsonable(as_json(results, figures, dbc, ablations)), indent=2)
+                  + "\n", encoding="utf-8")
     return [md, js, *figures]
 
 
@@ -255,7 +264,8 @@ def _table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
     return [_row(head), "|" + "---|" * len(head), *(_row(r) for r in rows)]
 
 
-def markdown(results: Sequence[CaseResult], ablations: Sequence[CaseResult] = ()) -> str:
+def markdown(results: Sequence[CaseResult], dbc: Dbc,
+             ablations: Sequence[CaseResult] = ()) -> str:
     """Table 5, the ratios, the observables and the ablations, ours beside the paper's."""
     head = ["case", "controller"]
     for _, title in METRIC_COLUMNS:
@@ -293,7 +303,7 @@ def markdown(results: Sequence[CaseResult], ablations: Sequence[CaseResult] = ()
     limits = ", ".join(f"{v:g} m/s^3 ({k})" for k, v in metrics.COMFORT_LIMITS.items())
     sources = "; ".join(dict.fromkeys(r.source for r in results))
     lines += [f"Source: {sources}. hevhil {__version__}, "
-              f"DBC hash 0x{load_dbc().hash32:08X}.",
+              f"DBC hash 0x{dbc.hash32:08X}.",
               f"Comfort limits quoted by the paper: {limits}.",
               "The slip runs from the first slipping sample (t1) to the first lock that "
               f"holds {metrics.LOCK_HOLD_S:g} s (t2). Friction loss (Eq. 26): the integral of "
@@ -336,9 +346,9 @@ def _paper(case: str, key: str) -> str:
     return "-" if value is None else f"{value:g}"
 
 
-def as_json(results: Sequence[CaseResult], figures: Sequence[Path],
-            ablations: Sequence[CaseResult] = ()) -> dict:
-    return {"hevhil": __version__, "dbc_hash32": f"0x{load_dbc().hash32:08X}",
+def as_json(results: Sequence[CaseResult], figures: Sequence[Path], dbc: Dbc,
+            ablations: Sequence[CaseResult] = ()) -> dict[str, Any]:
+    return {"hevhil": __version__, "dbc_hash32": f"0x{dbc.hash32:08X}",
             "paper": TITLE, "columns": dict(METRIC_COLUMNS),
             "comfort_limits": metrics.COMFORT_LIMITS,
             "cases": {r.case: {"controller": CASE_NAMES[r.case], "source": r.source,

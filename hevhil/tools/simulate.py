@@ -23,16 +23,21 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
                        help="the DBC's Case value table (default: %(default)s)")
     which.add_argument("--all", action="store_true", help="every case beside Table 5")
     p.add_argument("--config", metavar="DIR", help="folder with vehicle/scenario/controllers.yaml")
+    p.add_argument("--dbc", metavar="FILE",
+                   help="the DBC the link encodes with and whose control period the loop runs "
+                        "at (default: the shipped one)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("--no-quantise", action="store_true",
                    help="skip the DBC encode/decode between plant and ECU")
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    dbc = load_dbc()  # the DBC the in-process link encodes with
+    dbc = load_dbc(args.dbc)
     config = load_config(args.config)
+    if not args.all:
+        dbc.case_code(args.case)  # a case the DBC's Case table lacks: one line
     cases = dbc.cases if args.all else (args.case,)
-    results = [simulate(config, case, quantise=not args.no_quantise).summary()
+    results = [simulate(config, case, dbc=dbc, quantise=not args.no_quantise).summary()
                for case in cases]
     if args.json:
         print(json.dumps(results if args.all else results[0], indent=2))

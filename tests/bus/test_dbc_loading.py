@@ -96,3 +96,34 @@ def test_a_version_without_a_number_is_refused(tmp_path: Path) -> None:
         'VERSION "hevhil 1"', 'VERSION "hevhil"'), encoding="utf-8")
     with pytest.raises(DbcError, match='VERSION "hevhil": expected a name and a number'):
         load_dbc(broken)
+
+
+def _with_table_line(tmp_path: Path, old: str, new: str) -> Path:
+    """The shipped DBC with one value-table line changed (the VAL_ of the signal and its table)."""
+    text = DBC_PATH.read_text(encoding="utf-8")
+    assert old in text
+    path = tmp_path / "tables.dbc"
+    path.write_text(text.replace(old, new), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize(("old", "new", "said"), [
+    ('2 "LOCKED" 1 "SLIPPING"', '1 "LOCKED" 2 "SLIPPING"',
+     'signal "ClutchState": value table 0 "UNLOCKED" 1 "LOCKED" 2 "SLIPPING", but '
+     'hevhil.protocol.tables.ClutchState is 0 "UNLOCKED" 1 "SLIPPING" 2 "LOCKED"'),
+    ('5 "HYBRID" 4 "CLUTCH_LOCK"', '5 "HYBRID" 4 "LOCK_BLEND"',
+     'signal "DriveMode": value table 0 "EV" 1 "ENGINE_START" 2 "SPEED_SYNC" 3 "CLUTCH_SLIP" '
+     '4 "LOCK_BLEND" 5 "HYBRID" 6 "SAFE", but hevhil.protocol.tables.DriveMode is'),
+])
+def test_a_value_table_the_code_switches_on_must_be_the_dbcs(tmp_path: Path, old: str, new: str,
+                                                             said: str) -> None:
+    path = _with_table_line(tmp_path, old, new)
+    with pytest.raises(DbcError) as caught:
+        load_dbc(path)
+    assert str(caught.value).startswith(f"{path}: {said}") and "\n" not in str(caught.value)
+
+
+def test_a_reserved_code_beyond_the_signals_range_is_no_value() -> None:
+    dbc = load_dbc(DBC_PATH)
+    assert "RESERVED" in dbc.enum("DriveMode").__members__
+    assert "RESERVED" not in dbc.labels("DriveMode") and "RESERVED" not in dbc.cases

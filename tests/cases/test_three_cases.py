@@ -23,8 +23,11 @@ import pytest
 
 from hevhil.cli import main
 from hevhil.config import load_config
-from hevhil.harness.simulate import CASES, simulate
+from hevhil.harness.simulate import simulate
+from hevhil.protocol.dbc import load_dbc
 from hevhil.runtime import metrics
+
+CASES = load_dbc().cases  # the DBC's Case value table
 
 METRICS = ("friction_loss_kj", "max_jerk", "max_velocity_error_pct")
 OBSERVABLES = ("slip_duration_s", "driven_plate_dip_rpm", "clutch_torque_at_slip_start_nm",
@@ -126,7 +129,7 @@ def test_the_clutch_torque_estimate_is_the_plants_at_the_nominal_mu(results: dic
 def test_stable_without_active_damping(results: dict, case: str) -> None:
     """The damper is off (controllers.yaml); locked, the clutch never slips again and the
     driveline settles: the jerk the cycle's end of acceleration (18 s) sets off dies away."""
-    assert load_config().controllers["anti_jerk"]["gain_nm_s_per_rad"] == 0.0
+    assert load_config().controllers.anti_jerk.gain_nm_s_per_rad == 0.0
     trace, m = results[case].trace, results[case].metrics
     t, state = trace["t"], trace["clutch_state"]
     assert not np.any((state == metrics.SLIPPING) & (t > m["slip_end_s"]))

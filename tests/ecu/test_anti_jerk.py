@@ -6,9 +6,10 @@ import numpy as np
 from numpy.testing import assert_allclose
 
 from ecu_node.anti_jerk import ActiveDamper
+from hevhil.protocol.dbc import load_dbc
 
 J_M, J_V, K_S = 0.8, 31.4, 164.0  # motor, vehicle at the motor shaft, shaft stiffness there
-DT = 0.002
+DT = load_dbc().control_period_ns / 1e9  # the damper runs every control step
 
 
 def ring(gain: float, seconds: float = 4.0) -> np.ndarray:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 
@@ -10,9 +11,13 @@ from ecu_node.clutch_torque import ClutchModel, ClutchTorqueEstimate, sgn
 from ecu_node.ecu import Ecu
 from ecu_node.mode_manager import Mode
 from ecu_node.params import nominal_from_config
+from ecu_node.protocol import EcuProtocol
 from hevhil.config import load_config
+from hevhil.protocol.dbc import load_dbc
 
 CONFIG = load_config("config")
+DBC = load_dbc()
+DT = DBC.control_period_ns / 1e9
 # Eq. 3 by hand for the vehicle.yaml clutch (R 0.215 m, r 0.12 m, N_c 2, mu 0.3) at 1 kN:
 # 2 * 2 * 0.3 * (0.215^3 - 0.12^3) * 1000 / (3 * (0.215^2 - 0.12^2))
 #   = 1.2 * 0.008210375 * 1000 / 0.095475 = 103.19 Nm
@@ -22,7 +27,7 @@ EQ_3_AT_1KN = 103.19
 def test_nominal_capacity_is_eq_3_with_the_lining_radii() -> None:
     n = nominal_from_config(CONFIG.vehicle, CONFIG.scenario)
     assert n.clutch_torque_per_newton * 1000.0 == pytest.approx(EQ_3_AT_1KN, abs=0.01)
-    assert n.clutch_force_lag == CONFIG.vehicle["clutch"]["force_time_constant"]
+    assert n.clutch_force_lag == CONFIG.vehicle.clutch.force_time_constant
 
 
 def test_eq_3_branches_and_eq_4_sign() -> None:
@@ -49,23 +54,25 @@ SLIPPING = {"EngineSpeed": 900.0, "MotorSpeed": 1200.0, "VehicleSpeed": 19.6,
 
 
 def ecu_in_slip(source: str) -> Ecu:
-    controllers = {**CONFIG.controllers, "clutch_torque": {"source": source}}
-    ecu = Ecu(CONFIG.vehicle, CONFIG.scenario, controllers, "II")
-    ecu.step(SLIPPING, 12.998)
+    gains = CONFIG.controllers
+    gains = gains.model_copy(update={"clutch_torque": gains.clutch_torque.model_copy(
+        update={"source": source})})
+    ecu = Ecu(replace(CONFIG, controllers=gains), EcuProtocol.from_dbc(DBC), "II")
+    ecu.step(SLIPPING, 13.0 - DT)
     ecu.modes.force(Mode.CLUTCH_SLIP, 13.0)
     for k in range(101):
-        ecu.step(SLIPPING, 13.0 + 0.002 * k)
+        ecu.step(SLIPPING, 13.0 + DT * k)
     return ecu
 
 
 def test_by_default_the_ecu_estimates_and_does_not_read_the_bus() -> None:
     """0.2 s into the slip the ECU asked for the kiss force plus the ramp; the force it
     believes acts lags that by the 25 ms actuator; the bus's -40 Nm plays no part."""
-    assert CONFIG.controllers["clutch_torque"]["source"] == "estimate"
+    assert CONFIG.controllers.clutch_torque.source == "estimate"
     ecu = ecu_in_slip("estimate")
-    clutch = CONFIG.controllers["clutch"]
-    asked = clutch["kiss_force_n"] + clutch["ramp_rate_n_per_s"] * 0.198  # the last command
-    believed = asked - clutch["ramp_rate_n_per_s"] * 0.025  # a ramp lags by the time constant
+    clutch = CONFIG.controllers.clutch
+    asked = clutch.kiss_force_n + clutch.ramp_rate_n_per_s * (0.2 - DT)  # the last command
+    believed = asked - clutch.ramp_rate_n_per_s * 0.025  # a ramp lags by the time constant
     assert ecu.clutch.force == pytest.approx(believed, abs=2.0)
     assert ecu.t_c == pytest.approx(-EQ_3_AT_1KN * ecu.clutch.force / 1000.0, rel=1e-3)
     assert ecu.smc.terms["-T_c"] == pytest.approx(-ecu.t_c)

@@ -3,19 +3,36 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
 
-from ecu_node.ecu import CASES, LIMITS, CaseSpec, Ecu
+from ecu_node.ecu import CaseSpec, Ecu
 from ecu_node.mode_manager import Mode
-from hevhil.config import load_config
+from ecu_node.protocol import EcuProtocol
+from hevhil.config import Config, load_config
 from hevhil.errors import ConfigError
+from hevhil.protocol.dbc import load_dbc
 
 CONFIG = load_config("config")
+DBC = load_dbc()
+PROTOCOL = EcuProtocol.from_dbc(DBC)
+CASES = DBC.cases
 RPM = math.pi / 30.0
-DT = 0.002
+DT = DBC.control_period_ns / 1e9
+COMMANDED = ("EngineTorqueReq", "MotorTorqueReq", "ClutchForceReq")
+# the DBC's ECU_Command ranges, read from the cantools database, not from the ECU's protocol
+RANGES = {s.name: (s.minimum, s.maximum) for name in ("ECU_Command", "ECU_Status")
+          for s in DBC.db.get_message_by_name(name).signals}
+
+
+def with_controllers(config: Config, **sections: dict[str, object]) -> Config:
+    """`config` with some keys of some controllers.yaml sections changed (typed, frozen)."""
+    gains = config.controllers
+    for name, values in sections.items():
+        gains = gains.model_copy(update={name: getattr(gains, name).model_copy(update=values)})
+    return replace(config, controllers=gains)
 
 
 @dataclass
@@ -73,7 +90,7 @@ class MiniPlant:
 
 
 def run(case: str, seconds: float = 18.0) -> tuple[list[dict], list[dict]]:
-    ecu = Ecu(CONFIG.vehicle, CONFIG.scenario, CONFIG.controllers, case)
+    ecu = Ecu(CONFIG, PROTOCOL, case)
     plant, outs, statuses = MiniPlant(), [], []
     for k in range(round(seconds / DT)):
         out = ecu.step(plant.measurements(), k * DT)
@@ -90,7 +107,7 @@ def runs() -> dict[str, tuple[list[dict], list[dict]]]:
 
 
 def _within_dbc(out: dict[str, float]) -> bool:
-    ok = all(LIMITS[k][0] <= out[k] <= LIMITS[k][1] for k in LIMITS)
+    ok = all(RANGES[k][0] <= out[k] <= RANGES[k][1] for k in COMMANDED)
     return ok and out["StarterReq"] in (0.0, 1.0) and out["IgnitionReq"] in (0.0, 1.0) and (
         out["DriveMode"] in {float(m) for m in Mode})
 
@@ -102,15 +119,16 @@ def test_each_case_completes_the_transition(runs, case: str) -> None:
     sequence = [m for i, m in enumerate(modes) if i == 0 or m != modes[i - 1]]
     assert sequence == [Mode.EV, Mode.ENGINE_START, Mode.SPEED_SYNC, Mode.CLUTCH_SLIP,
                         Mode.CLUTCH_LOCK, Mode.HYBRID], case
-    assert all(s["Case"] == CASES.index(case) for s in statuses)
+    assert all(s["Case"] == DBC.case_code(case) for s in statuses)
 
 
 @pytest.mark.parametrize("case", CASES)
 def test_outputs_always_within_dbc_ranges(runs, case: str) -> None:
     outs, statuses = runs[case]
     assert all(_within_dbc(o) for o in outs)
-    assert all(-327.68 <= s["SlidingVariable"] <= 327.67 for s in statuses)
-    assert all(0.0 <= s["EngineSpeedTarget"] <= 4000.0 for s in statuses)
+    for signal in ("SlidingVariable", "EngineSpeedTarget"):
+        low, high = RANGES[signal]
+        assert all(low <= s[signal] <= high for s in statuses), signal
 
 
 def test_cases_identical_outside_the_slip(runs) -> None:
@@ -123,7 +141,7 @@ def test_cases_identical_outside_the_slip(runs) -> None:
 
 def test_random_measurements_never_leave_the_dbc_ranges() -> None:
     rng = np.random.default_rng(3)
-    ecus = [Ecu(CONFIG.vehicle, CONFIG.scenario, CONFIG.controllers, c) for c in CASES]
+    ecus = [Ecu(CONFIG, PROTOCOL, c) for c in CASES]
     for k in range(1000):
         meas = {"EngineSpeed": rng.uniform(0, 4000), "MotorSpeed": rng.uniform(0, 4000),
                 "VehicleSpeed": rng.uniform(0, 100), "ClutchState": int(rng.integers(0, 3)),
@@ -134,7 +152,7 @@ def test_random_measurements_never_leave_the_dbc_ranges() -> None:
 
 
 def test_missing_plant_data_is_the_safe_state() -> None:
-    ecu = Ecu(CONFIG.vehicle, CONFIG.scenario, CONFIG.controllers, "II")
+    ecu = Ecu(CONFIG, PROTOCOL, "II")
     out = ecu.step({"EngineSpeed": 750.0, "MotorSpeed": float("nan"), "VehicleSpeed": 21.0,
                     "ClutchState": 0, "ClutchTorque": 0.0}, 0.0)
     assert out == {"EngineTorqueReq": 0.0, "MotorTorqueReq": 0.0, "ClutchForceReq": 0.0,
@@ -144,17 +162,17 @@ def test_missing_plant_data_is_the_safe_state() -> None:
 
 def test_unknown_case_is_a_config_error() -> None:
     with pytest.raises(ConfigError, match="case: expected one of I, II, III"):
-        Ecu(CONFIG.vehicle, CONFIG.scenario, CONFIG.controllers, "IV")
+        Ecu(CONFIG, PROTOCOL, "IV")
 
 
 def test_resync_to_hybrid_keeps_the_clutch_clamped() -> None:
-    ecu = Ecu(CONFIG.vehicle, CONFIG.scenario, CONFIG.controllers, "III")
+    ecu = Ecu(CONFIG, PROTOCOL, "III")
     ecu.resync(Mode.HYBRID, 20.0)
     meas = {"EngineSpeed": 1250.0, "MotorSpeed": 1250.0, "VehicleSpeed": 22.0, "ClutchState": 2,
             "ClutchTorque": 100.0}
     out = ecu.step(meas, 20.0)
     assert out["DriveMode"] == Mode.HYBRID
-    assert out["ClutchForceReq"] == CONFIG.vehicle["clutch"]["max_force"]
+    assert out["ClutchForceReq"] == CONFIG.vehicle.clutch.max_force
     assert out["IgnitionReq"] == 1.0 and out["EngineTorqueReq"] > 0.0
     with pytest.raises(ValueError, match="EV or HYBRID"):
         ecu.resync(Mode.CLUTCH_SLIP, 21.0)
@@ -166,11 +184,11 @@ SLIPPING = {"EngineSpeed": 900.0, "MotorSpeed": 1200.0, "VehicleSpeed": 19.6,
 
 def slip_step(case: str, spec: CaseSpec | None = None) -> tuple[Ecu, dict[str, float]]:
     """An ECU of ``case`` 0.2 s into a slip that began at 13.0 s (the same inputs each time)."""
-    ecu = Ecu(CONFIG.vehicle, CONFIG.scenario, CONFIG.controllers, case, spec)
-    ecu.step(SLIPPING, 12.998)  # EV: the driver model and the EMS have a history
+    ecu = Ecu(CONFIG, PROTOCOL, case, spec)
+    ecu.step(SLIPPING, 13.0 - DT)  # EV: the driver model and the EMS have a history
     ecu.modes.force(Mode.CLUTCH_SLIP, 13.0)
     for k in range(101):
-        out = ecu.step(SLIPPING, 13.0 + 0.002 * k)
+        out = ecu.step(SLIPPING, 13.0 + DT * k)
     return ecu, out
 
 
@@ -185,7 +203,7 @@ def test_each_case_runs_the_laws_table_4_gives_it(case: str, smc: bool, gp_smc: 
         smc, gp_smc, fuzzy)
 
 
-MEASURED_T_C = {**CONFIG.controllers, "clutch_torque": {"source": "measured"}}
+MEASURED_T_C = with_controllers(CONFIG, clutch_torque={"source": "measured"})
 
 
 def test_case_ii_engine_is_case_is_and_its_motor_torque_is_eq_13_by_hand() -> None:
@@ -193,15 +211,15 @@ def test_case_ii_engine_is_case_is_and_its_motor_torque_is_eq_13_by_hand() -> No
     19.6 km/h (the clutch torque -40 Nm as measured, to keep the sum short), Eq. 13 worked out
     from the vehicle data, the drive cycle and the surface's gains, not from the code's terms."""
     _, out_i = slip_step("I")
-    ecu = Ecu(CONFIG.vehicle, CONFIG.scenario, MEASURED_T_C, "II")
-    ecu.step(SLIPPING, 12.998)
+    ecu = Ecu(MEASURED_T_C, PROTOCOL, "II")
+    ecu.step(SLIPPING, 13.0 - DT)
     ecu.modes.force(Mode.CLUTCH_SLIP, 13.0)
     for k in range(101):
-        out_ii = ecu.step(SLIPPING, 13.0 + 0.002 * k)
+        out_ii = ecu.step(SLIPPING, 13.0 + DT * k)
     assert out_ii["EngineTorqueReq"] == out_i["EngineTorqueReq"]  # "still followed ... the EMS"
-    veh, gb, sf = CONFIG.vehicle, CONFIG.vehicle["gearbox"], CONFIG.controllers["surface"]
-    r_w, mass, ratio = veh["vehicle"]["wheel_radius"], veh["vehicle"]["mass"], gb["ratio"] * 4.9
-    k, alpha, chi, sigma = sf["k"], sf["alpha_per_s"], sf["chi_nm"], sf["sigma_rad_s"]
+    body, gb, sf = CONFIG.vehicle.vehicle, CONFIG.vehicle.gearbox, CONFIG.controllers.surface
+    r_w, mass, ratio = body.wheel_radius, body.mass, gb.ratio * 4.9
+    k, alpha, chi, sigma = sf.k, sf.alpha_per_s, sf.chi_nm, sf.sigma_rad_s
     accel = (28.3 - 20.0) / 3.6 / 5.0  # the cycle's 13-18 s ramp [m/s^2]
     x, t = 1200.0 * RPM, 0.2
     x_d0, x_d = 20.0 / 3.6 / r_w * ratio, (20.0 / 3.6 + accel * t) / r_w * ratio
@@ -231,20 +249,20 @@ def test_case_iii_engine_follows_the_driven_plate_speed_by_the_fuzzy_pi() -> Non
 @pytest.mark.parametrize("case", CASES)
 def test_every_case_closes_the_clutch_on_the_same_ramp(case: str) -> None:
     _, out = slip_step(case)
-    clutch = CONFIG.controllers["clutch"]
-    assert out["ClutchForceReq"] == pytest.approx(clutch["kiss_force_n"]
-                                                  + clutch["ramp_rate_n_per_s"] * 0.2)
+    clutch = CONFIG.controllers.clutch
+    assert out["ClutchForceReq"] == pytest.approx(clutch.kiss_force_n
+                                                  + clutch.ramp_rate_n_per_s * 0.2)
 
 
 def test_the_active_damper_is_off_by_default() -> None:
-    assert CONFIG.controllers["anti_jerk"]["gain_nm_s_per_rad"] == 0.0
+    assert CONFIG.controllers.anti_jerk.gain_nm_s_per_rad == 0.0
     ecu, out = slip_step("II")
     assert ecu.damper.correction == 0.0 and ecu.damper.twist_rate == 0.0  # never stepped
-    on = {**CONFIG.controllers, "anti_jerk": {"gain_nm_s_per_rad": 15.0, "filter_s": 0.005}}
-    damped = Ecu(CONFIG.vehicle, CONFIG.scenario, on, "II")
-    damped.step(SLIPPING, 12.998)
+    on = with_controllers(CONFIG, anti_jerk={"gain_nm_s_per_rad": 15.0, "filter_s": 0.005})
+    damped = Ecu(on, PROTOCOL, "II")
+    damped.step(SLIPPING, 13.0 - DT)
     damped.modes.force(Mode.CLUTCH_SLIP, 13.0)
     for k in range(101):
-        damped_out = damped.step(SLIPPING, 13.0 + 0.002 * k)
+        damped_out = damped.step(SLIPPING, 13.0 + DT * k)
     assert damped_out["MotorTorqueReq"] == pytest.approx(out["MotorTorqueReq"]
                                                          + damped.damper.correction)

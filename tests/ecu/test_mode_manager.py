@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from ecu_node.mode_manager import CLUTCH_LOCKED, Mode, ModeInputs, ModeManager, ModeParams
+from ecu_node.mode_manager import Mode, ModeInputs, ModeManager, ModeParams
 from hevhil.protocol.dbc import load_dbc
+from hevhil.protocol.tables import DriveMode
 
 P = ModeParams(v_on=20.0, hysteresis=3.0, idle_rpm=750.0, started_fraction=0.9,
                start_timeout=3.0, sync_time=0.2, slip_timeout=5.0, lock_confirm=0.05,
@@ -92,11 +93,9 @@ def test_invalid_plant_data_forces_safe_then_ev() -> None:
     assert mm.step(ModeInputs(21.0, 700.0, 0), 1.002) == Mode.EV
 
 
-def test_modes_match_the_dbc_value_table() -> None:
-    """Mode and CLUTCH_LOCKED are the numbers the DBC's value tables give (the table's entries
-    beyond the signal's range, RESERVED, are no mode)."""
-    dbc = load_dbc()
-    highest = dbc.layout("ECU_Command").signal("DriveMode").maximum
-    table = {m.name: m.value for m in dbc.enum("DriveMode") if m.value <= highest}
-    assert {m.name: m.value for m in Mode} == table
-    assert CLUTCH_LOCKED == dbc.code("ClutchState", "LOCKED")
+def test_the_modes_are_the_dbcs_drive_mode_table() -> None:
+    """The mode manager switches on the typed DriveMode that load_dbc checks against the DBC
+    (a DBC with another table is refused: tests/bus/test_dbc_loading.py); the table's entries
+    beyond the signal's range, RESERVED, are no mode."""
+    assert Mode is DriveMode
+    assert load_dbc().labels("DriveMode") == {m.name: int(m.value) for m in Mode}

@@ -360,9 +360,8 @@ def test_both_laws_share_the_surface_from_the_calibration() -> None:
                     config.controllers)
     assert cal.gp_smc.smc is cal.smc  # k, alpha, chi, sigma, the nominal model and the delay
     assert not cal.smc.compensation.enabled  # compensation: one object; off by default
+    surface = config.controllers.surface
     assert replace(cal.smc.surface) == SurfaceParams(
-        k=config.controllers["surface"]["k"], alpha=config.controllers["surface"]["alpha_per_s"],
-        chi=config.controllers["surface"]["chi_nm"],
-        sigma=config.controllers["surface"]["sigma_rad_s"])
-    assert cal.gp_smc.k_s == config.vehicle["shaft"]["stiffness"]
+        k=surface.k, alpha=surface.alpha_per_s, chi=surface.chi_nm, sigma=surface.sigma_rad_s)
+    assert cal.gp_smc.k_s == config.vehicle.shaft.stiffness
     assert_allclose(cal.smc.j_w, J_WHEEL)

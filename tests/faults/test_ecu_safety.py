@@ -6,6 +6,7 @@ import pytest
 
 from ecu_node.ecu import Ecu
 from ecu_node.mode_manager import Mode
+from ecu_node.protocol import EcuProtocol
 from ecu_node.safety import EcuGuard, StepClock, StepPhase, phase_step
 from hevhil.config import load_config
 from hevhil.protocol.dbc import load_dbc
@@ -25,7 +26,7 @@ CRUISE = {"EngineSpeed": 1200.0, "MotorSpeed": 1200.0, "VehicleSpeed": 22.0,
 @pytest.fixture()
 def guard() -> EcuGuard:
     config = load_config()
-    return EcuGuard(Ecu(config.vehicle, config.scenario, config.controllers, "III"),
+    return EcuGuard(Ecu(config, EcuProtocol.from_dbc(DBC), "III"),
                     SAFE_OUTPUT, DBC.code("ClutchState", "LOCKED"))
 
 

@@ -14,19 +14,19 @@ from plant_node.plant import Plant
 MOTOR_TORQUE = 80.0  # Nm
 
 
-def road_force(cfg: dict, v: float) -> float:
+def road_force(cfg: VehicleConfig, v: float) -> float:
     """Eq. 2 on a flat road at cruising speed (rolling fully developed) [N]."""
-    veh, road = cfg["vehicle"], cfg["road"]
-    return (veh.mass * veh.gravity * road["rolling_coefficient"]
-            + road["drag_area"] * (3.6 * v) ** 2 / 21.15)
+    veh, road = cfg.vehicle, cfg.road
+    return (veh.mass * veh.gravity * road.rolling_coefficient
+            + road.drag_area * (3.6 * v) ** 2 / 21.15)
 
 
-def steady_speed(cfg: dict, t_motor: float) -> float:
+def steady_speed(cfg: VehicleConfig, t_motor: float) -> float:
     """Speed [m/s] where the motor's wheel force equals the road load (quadratic in v)."""
-    veh, road, gb = cfg["vehicle"], cfg["road"], cfg["gearbox"]
+    veh, road, gb = cfg.vehicle, cfg.road, cfg.gearbox
     f_drive = t_motor * gb.ratio * gb.final_drive / veh.wheel_radius
-    f_roll = veh.mass * veh.gravity * road["rolling_coefficient"]
-    return math.sqrt((f_drive - f_roll) * 21.15 / road["drag_area"]) / 3.6
+    f_roll = veh.mass * veh.gravity * road.rolling_coefficient
+    return math.sqrt((f_drive - f_roll) * 21.15 / road.drag_area) / 3.6
 
 
 def test_steady_speed_is_the_road_load_balance(vehicle: VehicleConfig) -> None:

@@ -48,14 +48,15 @@ def test_factors_change_the_plant_only(tmp_path: Path) -> None:
     nominal = plan.config.vehicle
     task = plan.tasks()[0]
     v = task.plant_vehicle
-    assert v["engine"]["inertia"] == pytest.approx(1.3 * nominal["engine"]["inertia"])
-    assert v["motor"]["inertia"] == pytest.approx(1.3 * nominal["motor"]["inertia"])
-    assert v["vehicle"]["mass"] == pytest.approx(1.1 * nominal["vehicle"]["mass"])
+    assert v.engine.inertia == pytest.approx(1.3 * nominal.engine.inertia)
+    assert v.motor.inertia == pytest.approx(1.3 * nominal.motor.inertia)
+    assert v.vehicle.mass == pytest.approx(1.1 * nominal.vehicle.mass)
     for section, key in (("clutch", "mu0"), ("thermal", "mu_min"), ("thermal", "mu_max")):
-        assert v[section][key] == pytest.approx(0.8 * nominal[section][key])
-    assert nominal["engine"]["inertia"] == 1.5          # the ECU's model is untouched
-    assert task.scenario["slope_percent"] == 3 and task.scenario["duration_s"] == 4
-    assert plant_vehicle(nominal, {"delay_ms": 5})["shaft"] == nominal["shaft"]
+        ours, theirs = getattr(v, section), getattr(nominal, section)
+        assert getattr(ours, key) == pytest.approx(0.8 * getattr(theirs, key))
+    assert nominal.engine.inertia == 1.5          # the ECU's model is untouched
+    assert task.scenario.slope_percent == 3 and task.scenario.duration_s == 4
+    assert plant_vehicle(nominal, {"delay_ms": 5}).shaft == nominal.shaft
 
 
 def test_shipped_plans_load() -> None:

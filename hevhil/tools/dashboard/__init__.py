@@ -120,7 +120,7 @@ def run_dashboard(args: argparse.Namespace) -> int:
     deepen_receive_buffer(bus)
     flags = bus_flags(args)
     hint = "hevhil run " + " ".join(flags)
-    state = LiveState(dbc, time.time_ns(), description, hint, config.scenario["drive_cycle"])
+    state = LiveState(dbc, time.time_ns(), description, hint, config.scenario.drive_cycle)
     lock = threading.Lock()
     dash = server.Dashboard(state, lock)
     if args.control:

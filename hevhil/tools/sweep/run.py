@@ -55,9 +55,7 @@ def _simulate(task: Task, config: Config) -> dict:
                                       seed=(task.seed, task.index))
     # the ECU keeps config.vehicle (nominal); only the plant gets the point's parameters
     point_config = replace(config, scenario=task.scenario)
-    # simulate's hint still says dict: it takes the typed vehicle as it takes config.vehicle
-    result = simulate(point_config, task.case, link=link,
-                      plant_vehicle=task.plant_vehicle)  # type: ignore[arg-type]
+    result = simulate(point_config, task.case, link=link, plant_vehicle=task.plant_vehicle)
     m = result.metrics
     return {"delay_applied_ms": link.applied_delay_ms,
             **{name: float(m[name]) for name in METRIC_COLUMNS},
