@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support.dbc_variants import SHIPPED, with_cycle_times
 
 from hevhil.cli import main
 from hevhil.config import load_config
@@ -17,21 +18,6 @@ from hevhil.protocol.dbc import load_dbc
 from hevhil.runtime.nodes import Cyclic, LoopTiming
 
 MS = 1_000_000
-SHIPPED = Path(__file__).resolve().parents[2] / "dbc" / "hev_powertrain.dbc"
-
-
-def with_cycle_times(tmp_path: Path, **ms: int) -> Path:
-    """The shipped DBC with other GenMsgCycleTime values, by message name."""
-    dbc = load_dbc(SHIPPED)
-    text = SHIPPED.read_text(encoding="utf-8")
-    for name, cycle in ms.items():
-        frame_id, old = dbc.message(name).frame_id, dbc.cycle_ms[name]
-        line = f'BA_ "GenMsgCycleTime" BO_ {frame_id} {old};'
-        assert line in text
-        text = text.replace(line, f'BA_ "GenMsgCycleTime" BO_ {frame_id} {cycle};')
-    path = tmp_path / "other.dbc"
-    path.write_text(text, encoding="utf-8")
-    return path
 
 
 def test_a_cyclic_frame_is_due_on_its_grid() -> None:

@@ -101,7 +101,7 @@ SLIP_SEEN = """() => {  // a LOCKED row after SLIPPING rows: the engagement is o
 
 def test_the_silent_page_says_what_it_listens_on(page) -> None:
     port = free_udp_port()
-    with dashboard(port) as (url, _, _):
+    with dashboard(port) as (url, _):
         page.goto(url)
         banner = page.locator("#silent")
         banner.wait_for(state="visible", timeout=WAIT_MS)
@@ -113,7 +113,7 @@ def test_a_case_iii_run_is_seen_live_and_matches_the_bus(page, tmp_path) -> None
     port = free_udp_port()
     frames = Frames(port)
     try:
-        with dashboard(port) as (url, _, _):
+        with dashboard(port) as (url, _):
             page.goto(url)
             page.wait_for_function("window.dashboard.updates > 0", timeout=WAIT_MS)
             page.evaluate(RECORD_SHOWN, SPEED)
@@ -129,7 +129,7 @@ def test_a_case_iii_run_is_seen_live_and_matches_the_bus(page, tmp_path) -> None
                 shot = tmp_path / "dashboard.png"
                 page.screenshot(path=str(shot), full_page=True)
                 assert page.evaluate("window.dashboard.updates") > updates  # plots moved on
-                assert run.wait(timeout=300) == 0
+                assert run.wait(300) == 0
             page.wait_for_function(  # and the rest of the run came after it, live
                 f"window.dashboard.data.t.at(-1) > {data['t'][-1] + 1}", timeout=WAIT_MS)
             assert_engagement(data)
@@ -178,7 +178,7 @@ def assert_tracks(shown: list[str], bus: list[float], step: float) -> None:
 
 def test_control_from_the_page_needs_the_token(page) -> None:
     port = free_udp_port()
-    with dashboard(port, "--control") as (url, _, _):
+    with dashboard(port, "--control") as (url, _):
         base = url.split("?")[0]
         page.goto(base)  # without the token
         page.locator("#control").wait_for(state="visible", timeout=WAIT_MS)

@@ -4,6 +4,7 @@ line. Real processes on a bus port and a TCP port of the test's own (no browser 
 from __future__ import annotations
 
 import json
+import signal
 import socket
 import sys
 import urllib.error
@@ -44,20 +45,20 @@ def test_token_status_is_401_without_and_403_with_another() -> None:
 
 
 def test_read_only_by_default_on_loopback_and_the_view_is_json() -> None:
-    with dashboard(free_udp_port()) as (url, lines, _):
+    with dashboard(free_udp_port()) as (url, child):
         assert url.startswith("http://127.0.0.1:")
-        assert "(read-only)" in lines.seen[-1]
+        assert "(read-only)" in child.wait_for("serving http", 0)
         status, answer = request(url + "api/run", {"case": "III"})
         assert status == 404 and "--control" in answer["error"]
         status, view = request(url + "api/view")
         assert status == 200 and view["frames"] == 0 and len(view["messages"]) == 7
         # the console says why it is silent: what it listens on, and what to start
-        reason = lines.wait_for("no frame in", timeout_s=30).string
+        reason = child.wait_for("no frame in", 30)
         assert "port=" in reason and "hevhil run --interface udp_multicast" in reason
 
 
 def test_control_refuses_without_the_token_and_accepts_it_with_it() -> None:
-    with dashboard(free_udp_port(), "--control") as (url, lines, _):
+    with dashboard(free_udp_port(), "--control") as (url, _):
         token = url.split("?token=")[1]
         base = url.split("?")[0]
         assert request(base + "api/control")[0] == 401
@@ -105,20 +106,20 @@ def test_a_taken_port_is_one_line(capsys) -> None:
 
 
 def test_another_host_only_when_asked_and_with_a_warning() -> None:
-    with dashboard(free_udp_port(), "--host", "0.0.0.0") as (url, lines, _):
-        assert any("warning: serving on 0.0.0.0:" in line for line in lines.seen)
+    with dashboard(free_udp_port(), "--host", "0.0.0.0") as (url, child):
+        assert "warning" in child.wait_for("serving on 0.0.0.0:", 0)
         assert request(url + "api/view")[0] == 200
 
 
 def test_a_run_started_from_the_page_stops_with_the_dashboard() -> None:
-    with dashboard(free_udp_port(), "--control") as (url, lines, proc):
+    with dashboard(free_udp_port(), "--control") as (url, child):
         token, base = url.split("?token=")[1], url.split("?")[0]
         status, answer = request(base + "api/run", {"case": "I", "clock": "lockstep",
                                                     "duration": 600, "plan": "flood"},
                                  token=token)
         assert status == 200 and answer["running"] and len(answer["pids"]) == 2  # run + inject
-        proc.terminate()  # SIGTERM: the dashboard stops its runs on the way out
-        assert proc.wait(30) == 0
+        child.signal(signal.SIGTERM)  # the dashboard stops its runs on the way out
+        assert child.wait(30) == 0
     for pid in answer["pids"]:
         assert not Path(f"/proc/{pid}").exists() or "Z" in _state(pid), f"{pid} outlived it"
 

@@ -12,7 +12,8 @@ import shutil
 from pathlib import Path
 
 import pytest
-from procs import ROOT, bus_args, node, proc, read
+from procs import node, read
+from support.procs import ROOT, bus_flags, child
 
 from hevhil.canio.bus import free_udp_port
 from hevhil.canio.recording import read_log
@@ -35,7 +36,7 @@ def bench(tmp_path: Path, port: int, duration: str, *extra: str) -> tuple[Child,
 
 def injector(tmp_path: Path, port: int, plan: str, *extra: str) -> tuple[Child, Path]:
     out = tmp_path / f"{plan}.json"
-    return proc("hevhil.cli", "inject", *bus_args(port), "--plan", str(ROOT / "faults" / plan),
+    return child("hevhil.cli", "inject", *bus_flags(port), "--plan", str(ROOT / "faults" / plan),
                 "--summary", str(out), *extra), out
 
 
@@ -47,11 +48,11 @@ def inject(tmp_path: Path, port: int, plan: str) -> dict:
 
 def finish(*children: Child) -> None:
     try:
-        for child in children:
-            assert child.wait(120) == 0, child.lines[-8:]
+        for each in children:
+            assert each.wait(120) == 0, each.lines[-8:]
     finally:
-        for child in children:
-            child.kill()
+        for each in children:
+            each.kill()
 
 
 def rate(log: Path, frame_id: int, start: float, end: float) -> float:
@@ -151,9 +152,9 @@ def test_a_dbc_mismatch_refuses_to_actuate_on_both_nodes(tmp_path: Path) -> None
     with other.open("a", encoding="utf-8") as text:
         text.write('\nCM_ BU_ ECU "edited: same layout, another file";\n')
     port = free_udp_port()
-    ecu = proc("ecu_node", *bus_args(port), "--clock", "lockstep", "--duration", "1",
+    ecu = child("ecu_node", *bus_flags(port), "--clock", "lockstep", "--duration", "1",
                "--dbc", str(other), "--summary", str(tmp_path / "ecu.json"))
-    plant = proc("plant_node", *bus_args(port), "--clock", "lockstep", "--duration", "1",
+    plant = child("plant_node", *bus_flags(port), "--clock", "lockstep", "--duration", "1",
                  "--summary", str(tmp_path / "plant.json"))
     finish(plant, ecu)
     plant_sum, ecu_sum = read(tmp_path / "plant.json"), read(tmp_path / "ecu.json")

@@ -11,6 +11,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from support.dbc_variants import with_cycle_times
+from support.procs import bus_flags, child
 
 from hevhil.canio.bus import free_udp_port
 from hevhil.cli import main as hevhil_main
@@ -18,10 +20,9 @@ from hevhil.config import load_config
 from hevhil.config.paths import default_config_dir
 from hevhil.harness import runner
 from hevhil.harness.simulate import simulate
-from hevhil.harness.supervisor import Child, module_argv
-from hevhil.protocol.dbc import CONTROL_MESSAGES, load_dbc
+from hevhil.harness.supervisor import Child
+from hevhil.protocol.dbc import CONTROL_MESSAGES
 
-ROOT = Path(__file__).resolve().parents[2]
 FLOAT_NOISE = 1e-9
 METRICS = ("friction_loss_kj", "max_jerk", "max_velocity_error_pct", "slip_start_s",
            "slip_end_s")
@@ -69,20 +70,8 @@ def test_full_lockstep_case_iii_equals_the_in_process_metrics(capsys) -> None:
         assert_same(result[key], reference[key])
 
 
-def _dbc_with_control_period(tmp_path: Path, ms: dict[str, int]) -> Path:
-    shipped = ROOT / "dbc" / "hev_powertrain.dbc"
-    text, dbc = shipped.read_text(encoding="utf-8"), load_dbc(shipped)
-    for name, cycle in ms.items():
-        frame_id, old = dbc.message(name).frame_id, dbc.cycle_ms[name]
-        text = text.replace(f'BA_ "GenMsgCycleTime" BO_ {frame_id} {old};',
-                            f'BA_ "GenMsgCycleTime" BO_ {frame_id} {cycle};')
-    path = tmp_path / "other.dbc"
-    path.write_text(text, encoding="utf-8")
-    return path
-
-
 def test_a_dbc_with_4_ms_control_steps_drives_both_loops_at_4_ms(capsys, tmp_path) -> None:
-    dbc = _dbc_with_control_period(tmp_path, dict.fromkeys(CONTROL_MESSAGES, 4))
+    dbc = with_cycle_times(tmp_path, **dict.fromkeys(CONTROL_MESSAGES, 4))
     result = run_json(capsys, "--clock", "lockstep", "--duration", "1", "--dbc", str(dbc))
     assert result["plant_timing"]["steps"] == 1000  # 1 ms plant steps, as ever
     assert result["ecu_timing"]["steps"] == 250 and result["ecu_timing"]["period_us"] == 4000
@@ -91,7 +80,7 @@ def test_a_dbc_with_4_ms_control_steps_drives_both_loops_at_4_ms(capsys, tmp_pat
 
 def test_a_dbc_whose_control_messages_disagree_is_refused_before_a_node_starts(
         capsys, tmp_path) -> None:
-    dbc = _dbc_with_control_period(tmp_path, {"ECU_Command": 4})
+    dbc = with_cycle_times(tmp_path, ECU_Command=4)
     assert hevhil_main(["run", "--clock", "lockstep", "--dbc", str(dbc)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("hevhil: error: ")
@@ -140,9 +129,8 @@ def _alive(pid: int) -> bool:
 def long_run() -> Iterator[Child]:
     """`hevhil run` of a long lockstep scenario as a real process, killed at teardown."""
     port = free_udp_port()
-    proc = Child("hevhil run", module_argv(
-        "hevhil.cli", "run", "--clock", "lockstep", "--duration", "600", "-i", "udp_multicast",
-        "--bus-kwargs", f"port={port}"), cwd=ROOT)
+    proc = child("hevhil.cli", "run", "--clock", "lockstep", "--duration", "600",
+                 *bus_flags(port), name="hevhil run")
     try:
         proc.wait_for("plant: t=1 s", timeout_s=60)
         yield proc

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import math
 import socket
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -20,6 +18,7 @@ pytest.importorskip("distributed")
 pd = pytest.importorskip("pandas")
 
 from hevhil.cli import main  # noqa: E402
+from hevhil.harness.supervisor import Child, module_argv  # noqa: E402
 from hevhil.tools.sweep import open_client, run_on, run_serial  # noqa: E402
 from hevhil.tools.sweep.plan import Plan, Task, load_plan  # noqa: E402
 
@@ -88,31 +87,21 @@ def scheduler(tmp_path: Path) -> Iterator[str]:
     from distributed import Client
 
     address = f"tcp://127.0.0.1:{free_port()}"
-    dask = [sys.executable, "-m", "dask"]
-    logs = [open(tmp_path / name, "wb") for name in ("scheduler.log", "worker.log")]
-    procs = [subprocess.Popen([*dask, "scheduler", "--host", "127.0.0.1", "--port",
-                               address.rsplit(":", 1)[1], "--no-dashboard"],
-                              stdout=logs[0], stderr=subprocess.STDOUT)]
-    procs.append(subprocess.Popen([*dask, "worker", address, "--nworkers", "1", "--nthreads", "1",
-                                   "--host", "127.0.0.1", "--no-dashboard",
-                                   "--local-directory", str(tmp_path / "dask")],
-                                  stdout=logs[1], stderr=subprocess.STDOUT))
+    scheduler = Child("dask scheduler", module_argv(
+        "dask", "scheduler", "--host", "127.0.0.1", "--port", address.rsplit(":", 1)[1],
+        "--no-dashboard"), log=tmp_path / "scheduler.log")
+    worker = Child("dask worker", module_argv(
+        "dask", "worker", address, "--nworkers", "1", "--nthreads", "1", "--host", "127.0.0.1",
+        "--no-dashboard", "--local-directory", str(tmp_path / "dask")),
+        log=tmp_path / "worker.log")
     try:
         # Client retries the connection until its timeout: the bounded readiness poll
         with Client(address, timeout=f"{READY_TIMEOUT_S}s") as client:
             client.wait_for_workers(1, timeout=READY_TIMEOUT_S)
         yield address
     finally:
-        for proc in reversed(procs):
-            proc.terminate()
-        for proc in reversed(procs):
-            try:
-                proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        for log in logs:
-            log.close()
+        worker.stop(30)
+        scheduler.stop(30)
 
 
 def test_command_on_a_separately_started_scheduler(scheduler: str, tmp_path: Path,

@@ -3,12 +3,7 @@ is still in the file, for each of the three formats, read back with python-can."
 
 from __future__ import annotations
 
-import os
-import queue
 import signal
-import subprocess
-import sys
-import threading
 import time
 from pathlib import Path
 
@@ -18,6 +13,7 @@ from traffic import default_bus
 
 from hevhil.canio.bus import free_udp_port
 from hevhil.canio.recording import FLUSH_INTERVAL_S, read_log, sidecar_path
+from hevhil.harness.supervisor import Child, module_argv
 from hevhil.runtime.clock import Pacer
 
 RATE_HZ = 1000
@@ -27,20 +23,22 @@ START_TIMEOUT_S = 60.0
 SEQ_ID = 0x123
 
 
-def start_monitor(log: Path, port: int) -> subprocess.Popen:
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "hevhil.cli", "monitor", "-i", "udp_multicast",
-         "--bus-kwargs", f"port={port}", "--once", "--duration", "600", "--log", str(log)],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    lines: queue.Queue[str] = queue.Queue()
-    threading.Thread(target=lambda: [lines.put(x) for x in proc.stderr], daemon=True).start()
+def start_monitor(log: Path, port: int) -> Child:
+    monitor = Child("hevhil monitor", module_argv(
+        "hevhil.cli", "monitor", "-i", "udp_multicast", "--bus-kwargs", f"port={port}",
+        "--once", "--duration", "600", "--log", str(log)))
+    def said(line: str) -> bool:
+        return "listening on" in line or "error" in line
+
     try:
-        while "listening on" not in (line := lines.get(timeout=START_TIMEOUT_S)):
-            assert "error" not in line, line
-    except queue.Empty:
-        proc.kill()
-        pytest.fail("hevhil monitor did not start listening")
-    return proc
+        lines = monitor.wait_until(lambda seen: any(map(said, seen)), START_TIMEOUT_S,
+                                   "listening")
+    except TimeoutError:
+        monitor.kill()
+        raise
+    line = next(filter(said, lines))
+    assert "error" not in line, line
+    return monitor
 
 
 def send_numbered(port: int, seconds: float) -> list[tuple[int, float]]:
@@ -63,14 +61,11 @@ def test_sigkill_leaves_every_frame_but_the_last_second(tmp_path: Path, suffix: 
     monitor = start_monitor(log, port)
     try:
         sent = send_numbered(port, SEND_S)
-        os.kill(monitor.pid, signal.SIGKILL)
+        monitor.signal(signal.SIGKILL)
         killed_at = time.monotonic()
-        assert monitor.wait(timeout=10) == -signal.SIGKILL
+        assert monitor.wait(10) == -signal.SIGKILL
     finally:
-        if monitor.poll() is None:
-            monitor.kill()
-            monitor.wait(timeout=10)
-        monitor.stderr.close()
+        monitor.kill()
     assert sidecar_path(log).is_file()
     seqs = [int.from_bytes(bytes(m.data[:4]), "little") for m in read_log(log)
             if m.arbitration_id == SEQ_ID]

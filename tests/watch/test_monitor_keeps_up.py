@@ -5,7 +5,6 @@ that is the baseline, not a fixed count), and leaves nothing queued."""
 
 from __future__ import annotations
 
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -15,6 +14,7 @@ from traffic import default_bus
 
 from hevhil.canio.bus import free_udp_port
 from hevhil.canio.inbox import Inbox
+from hevhil.harness.supervisor import Child
 from hevhil.protocol.dbc import load_dbc
 from hevhil.tools.monitor import follow, render
 from hevhil.tools.monitor.state import MonitorState
@@ -30,25 +30,20 @@ def test_every_frame_of_a_full_rate_sender_is_counted() -> None:
         inbox = Inbox()
         notifier = can.Notifier(bus, [inbox], timeout=0.1)
         state = MonitorState(dbc, time.time_ns(), bus_description="test")
-        baseline = subprocess.Popen([sys.executable, str(TRAFFIC), "count", str(port)],
-                                    stdout=subprocess.PIPE, text=True)
-        assert baseline.stdout.readline().strip() == "ready"
-        sender = subprocess.Popen([sys.executable, str(TRAFFIC), str(port), str(SEND_S)],
-                                  stdout=subprocess.PIPE, text=True)
+        baseline = Child("bare receiver", [sys.executable, str(TRAFFIC), "count", str(port)])
+        sender = None
         try:
+            baseline.wait_for("ready", 60)
+            sender = Child("sender", [sys.executable, str(TRAFFIC), str(port), str(SEND_S)])
             while sender.poll() is None:   # bounded by the sender's own run
                 follow(state, inbox, 0.5, lambda: redraws.append(render(state)))
             follow(state, inbox, 0.5)      # what was still in flight
-            sent = int(sender.stdout.read())
-            bare = int(baseline.communicate(timeout=60)[0])
+            assert sender.wait(30) == 0 and baseline.wait(60) == 0
+            sent, bare = int(sender.lines[-1]), int(baseline.lines[-1])
         finally:
-            baseline.kill()
-            baseline.wait(timeout=30)
-            baseline.stdout.close()
-            if sender.poll() is None:
-                sender.kill()
-            sender.wait(timeout=30)
-            sender.stdout.close()
+            for child in (baseline, sender):
+                if child is not None:
+                    child.kill()
             notifier.stop()
     assert inbox.get(0) is None                    # the queue was drained
     assert len(redraws) >= 10                      # it redrew while the frames came

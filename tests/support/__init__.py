@@ -1,0 +1,1 @@
+"""Helpers the test folders share, on pytest's pythonpath (`from support.procs import child`)."""
