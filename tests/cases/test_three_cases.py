@@ -33,11 +33,9 @@ METRICS = ("friction_loss_kj", "max_jerk", "max_velocity_error_pct")
 OBSERVABLES = ("slip_duration_s", "driven_plate_dip_rpm", "clutch_torque_at_slip_start_nm",
                "motor_torque_after_lock_nm")
 # REGRESSION PINS: our figures (hevhil simulate --all --json, the shipped configuration), not
-# the paper's. The run is deterministic, so the band only has to absorb floating-point
-# differences across numpy builds and small deliberate recalibrations; a factor of 1.5 either
-# way does, while anything that doubles or halves a figure (a sign error in a law, a term lost,
-# the active damper or the delay compensation switched on by default, the window of the
-# metrics moved back over the hand-over after the lock) fails.
+# the paper's. The run is deterministic (the same bytes run after run), so a band only has to
+# absorb floating-point differences across numpy builds and small deliberate recalibrations,
+# and each metric gets the band its own sensitivity calls for (measured on the shipped cases):
 PINNED = {
     "I": {"friction_loss_kj": 2.372, "max_jerk": 0.560, "max_velocity_error_pct": 1.600,
           "driven_plate_dip_rpm": 17.24},
@@ -46,7 +44,25 @@ PINNED = {
     "III": {"friction_loss_kj": 0.3022, "max_jerk": 0.0188, "max_velocity_error_pct": 0.0300,
             "driven_plate_dip_rpm": 1.10},
 }
-BAND = 1.5
+BANDS = {
+    # An integral over the whole slip: the DBC's quantisation moves it 0.7-1.7 %, 10 % more
+    # engine friction in the plant 2-3.5 %, 1 % more lining mu under 1 %. 10 % either way takes
+    # those; a figure that moves more was recalibrated (and the README says so) or broken.
+    "friction_loss_kj": 1.1,
+    # Maxima of a differentiated, filtered signal, and in cases II and III tiny ones (0.02-0.06
+    # m/s^3): 1 % more mu moves III's 16 %, 10 % more engine friction 26 %, a 0.1 % heavier
+    # plant 5 %. A factor of 1.5 either way takes that; a law's term lost or its sign wrong,
+    # the damper or the delay compensation on by default move them 2x or more.
+    "max_jerk": 1.5,
+    # The same kind of figure (a largest error, 0.03 % in case III): a 0.1 % heavier plant
+    # moves III's 7 %, 10 % more engine friction 11 %. 1.5 for the same reason.
+    "max_velocity_error_pct": 1.5,
+    "driven_plate_dip_rpm": 1.5,  # a largest dip of a few r/min in II and III: as the jerk
+}
+
+
+def in_band(key: str, value: float, pinned: float) -> bool:
+    return pinned / BANDS[key] <= value <= pinned * BANDS[key]
 
 
 @pytest.fixture(scope="module")
@@ -58,9 +74,19 @@ def results() -> dict:
 @pytest.mark.parametrize("case", CASES)
 @pytest.mark.parametrize("key", [*METRICS, "driven_plate_dip_rpm"])
 def test_regression_pins(results: dict, case: str, key: str) -> None:
-    """Our own figures within their band (the reason is at PINNED)."""
-    value, pinned = results[case].metrics[key], PINNED[case][key]
-    assert pinned / BAND <= value <= pinned * BAND, f"case {case} {key}: {value:.4g}"
+    """Our own figures within their band (each band's reason is at BANDS)."""
+    value = results[case].metrics[key]
+    assert in_band(key, value, PINNED[case][key]), f"case {case} {key}: {value:.4g}"
+
+
+@pytest.mark.parametrize("case", sorted(PINNED))
+@pytest.mark.parametrize("key", METRICS)
+def test_a_drift_of_a_factor_two_leaves_every_band(case: str, key: str) -> None:
+    pinned = PINNED[case][key]
+    assert not in_band(key, 2.0 * pinned, pinned) and not in_band(key, pinned / 2.0, pinned)
+    if key == "friction_loss_kj":  # and for the integral, a fifth more or less already does
+        assert not in_band(key, 1.2 * pinned, pinned)
+        assert not in_band(key, pinned / 1.2, pinned)
 
 
 @pytest.mark.parametrize("metric", ["max_jerk", "max_velocity_error_pct"])
@@ -192,7 +218,7 @@ def test_the_jerk_under_a_mu_error(mu_error: dict) -> None:
     assert mu_error[0.35, "III"]["max_jerk"] <= 0.8 * mu_error[0.35, "II"]["max_jerk"]
     for case, pinned in (("II", 0.0335), ("III", 0.0486)):
         value = mu_error[0.25, case]["max_jerk"]
-        assert pinned / BAND <= value <= pinned * BAND, (case, value)
+        assert in_band("max_jerk", value, pinned), (case, value)
 
 
 def test_cases_share_plant_and_trajectory_until_the_slip(results: dict) -> None:
