@@ -3,12 +3,15 @@ and it must carry what every frame needs (E2E layout, cycle times, value tables)
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import canmatrix
 import canmatrix.formats
 import cantools
 import pytest
+
+from hevhil.protocol.dbc import load_dbc
 
 DBC_PATH = Path(__file__).resolve().parents[1] / "dbc" / "hev_powertrain.dbc"
 NODES = {"PLANT", "ECU"}
@@ -124,3 +127,12 @@ def test_full_range_values_round_trip_through_encode_and_decode(db) -> None:
             for signal in message.signals:
                 assert decoded[signal.name] == pytest.approx(values[signal.name],
                                                              abs=signal.scale / 2), signal.name
+
+
+def test_the_readme_quotes_the_shipped_dbcs_hash() -> None:
+    """Every DBC hash the README names is the shipped file's (a changed DBC changes it)."""
+    readme = (DBC_PATH.parents[1] / "README.md").read_text(encoding="utf-8")
+    quoted = re.findall(r"DBC hash 0x([0-9A-Fa-f]{8})|hash ([0-9a-f]{8});", readme)
+    assert quoted, "the README names no DBC hash"
+    own = load_dbc(DBC_PATH).hash32
+    assert {int(a or b, 16) for a, b in quoted} == {own}
