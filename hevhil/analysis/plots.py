@@ -22,12 +22,17 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hevhil.analysis.paper import CASE_NAMES
 from hevhil.errors import HevhilError
 from hevhil.runtime import metrics
+
+if TYPE_CHECKING:  # matplotlib is the plot extra's: imported when a figure is drawn
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 MARGIN_BEFORE_S, MARGIN_AFTER_S = 1.5, 3.0
@@ -40,7 +45,7 @@ class PlotError(HevhilError, RuntimeError):
     """The figures cannot be drawn (matplotlib is not installed)."""
 
 
-def _figure(height_in: float):  # noqa: ANN202 - matplotlib is imported lazily
+def _figure(height_in: float) -> Figure:
     try:
         from matplotlib.figure import Figure
     except ImportError:
@@ -55,7 +60,7 @@ def _window(t: np.ndarray, slip: tuple[float, float]) -> tuple[float, float]:
     return max(float(t[0]), start - MARGIN_BEFORE_S), min(float(t[-1]), end + MARGIN_AFTER_S)
 
 
-def _shade(ax, slip: tuple[float, float], label: bool = True) -> None:  # noqa: ANN001
+def _shade(ax: Axes, slip: tuple[float, float], label: bool = True) -> None:
     """The slip (the metrics' window) and the after-lock window the metrics report apart."""
     if not math.isnan(slip[0]):
         ax.axvspan(*slip, color="tab:blue", alpha=0.12, label="slip (t1-t2)" if label else None)
@@ -118,7 +123,7 @@ def case_figure(trace: Mapping[str, np.ndarray], case: str, path: Path, source: 
     return path
 
 
-def _limits(ax, peak: float) -> None:  # noqa: ANN001
+def _limits(ax: Axes, peak: float) -> None:
     """The comfort limits as +/- lines where they fall on the data's scale, else named in
     the legend as lying above it; head-room above the data for the legend."""
     top = 1.15 * max(peak, 1e-3)

@@ -8,6 +8,7 @@ with a varying motor torque and clutch torque, so the solution is no simple expo
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -74,7 +75,7 @@ def test_the_augmented_state_stays_on_the_cone() -> None:
     assert len(points) == 4  # Eq. 17's four points
 
 
-def motor_zeta(theta_rate: float):  # noqa: ANN201
+def motor_zeta(theta_rate: float) -> Callable[[float, float], float]:
     """Eq. 18's scalar slope, theta_s a function of time along its rate (as the ECU uses it)."""
     def zeta(x: float, t: float) -> float:
         t_m, t_c = torques(t)

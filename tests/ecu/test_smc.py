@@ -7,6 +7,7 @@ Clutch Slipping Process", Applied Sciences 2022, 12(16), 8317.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -240,7 +241,7 @@ def test_gp_smc_without_a_step_is_eq_13_with_the_shaft_of_eq_16() -> None:
     assert u_gp - u_smc == pytest.approx(gp.terms["wheel side"] - smc.terms["wheel side"])
 
 
-def fine_rk4(f, x: float, h: float, n: int = 7000) -> float:  # noqa: ANN001
+def fine_rk4(f: Callable[[float, float], float], x: float, h: float, n: int = 7000) -> float:
     """The reference: classical RK4 at a step n times finer (not the scheme under test)."""
     dt = h / n
     for i in range(n):

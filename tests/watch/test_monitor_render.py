@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 
 import can
 import pytest
@@ -28,7 +29,8 @@ def row(output: str, name: str) -> list[str]:
     return [cell.strip() for cell in line.split("│")[1:-1]]
 
 
-def fed(seconds: float, skip=lambda k, msg: False) -> MonitorState:  # noqa: ANN001
+def fed(seconds: float,
+        skip: Callable[[int, can.Message], bool] = lambda k, msg: False) -> MonitorState:
     """A state fed `seconds` of DBC traffic, stamped on the exact 2 ms grid."""
     dbc = load_dbc()
     state = MonitorState(dbc, T0, bus_description="virtual test")
