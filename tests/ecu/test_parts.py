@@ -49,23 +49,22 @@ def test_nominal_parameters_from_vehicle_yaml() -> None:
     assert_allclose(NOMINAL.road_gradient(w), fd, rtol=1e-5)
 
 
-def test_gear_mismatch_is_a_config_error_before_anything_runs(tmp_path) -> None:
-    for name in CONFIG_FILES:
-        shutil.copy(CONFIG.folder / f"{name}.yaml", tmp_path)
-    scenario = tmp_path / "scenario.yaml"
-    scenario.write_text(scenario.read_text().replace("\ngear: 3", "\ngear: 2"))
-    with pytest.raises(ConfigError, match=r"scenario\.yaml: gear: .* is for gear 3, but the "
-                                          r"scenario asks for gear 2$"):
-        load_config(tmp_path)
-
-
-def test_fuzzy_gain_range_upside_down_is_a_config_error(tmp_path) -> None:
-    for name in CONFIG_FILES:
-        shutil.copy(CONFIG.folder / f"{name}.yaml", tmp_path)
-    controllers = tmp_path / "controllers.yaml"
-    controllers.write_text(controllers.read_text().replace("kp_max: 10.0", "kp_max: 1.0"))
-    with pytest.raises(ConfigError, match=r"controllers\.yaml: fuzzy_pi\.kp_max: expected at "
-                                          r"least fuzzy_pi\.kp_min \(2\), got 1$"):
+@pytest.mark.parametrize(("name", "old", "new", "said"), [
+    ("scenario", "\ngear: 3", "\ngear: 2",
+     r"scenario\.yaml: gear: .* is for gear 3, but the scenario asks for gear 2$"),
+    ("controllers", "kp_max: 10.0", "kp_max: 1.0",
+     r"controllers\.yaml: fuzzy_pi\.kp_max: expected at least fuzzy_pi\.kp_min \(2\), got 1$"),
+])
+def test_what_one_file_cannot_check_is_a_config_error_before_anything_runs(
+        tmp_path, name: str, old: str, new: str, said: str) -> None:
+    """The gearbox's ratio must be for the scenario's gear; a fuzzy gain range must not be
+    upside down."""
+    for each in CONFIG_FILES:
+        shutil.copy(CONFIG.folder / f"{each}.yaml", tmp_path)
+    changed = tmp_path / f"{name}.yaml"
+    assert old in changed.read_text()
+    changed.write_text(changed.read_text().replace(old, new))
+    with pytest.raises(ConfigError, match=said):
         load_config(tmp_path)
 
 
