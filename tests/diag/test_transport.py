@@ -14,12 +14,12 @@ from uds_bench import TIMEOUT_S, Bench, UdsTester, bus_pair, live_values
 from ecu_node.diag.diagnostics import Diagnostics, default_serial
 from ecu_node.diag.fault_memory import FaultContext
 from ecu_node.diag.transport import DiagEndpoint, serve
-from hevhil.protocol.dbc import Dbc
+from hevhil.protocol.dbc import Dbc, load_dbc
 from hevhil.protocol.uds.security import BENCH_DEFAULT, Secret, key_for
 
 INITIAL = {"smc.k": 1.0, "smc.chi": 100.0, "smc.sigma": 0.5, "fuzzy_pi.kp_min": 0.0,
            "fuzzy_pi.kp_max": 39.0, "fuzzy_pi.ki_min": 0.0, "fuzzy_pi.ki_max": 225.0}
-CONTROL_PERIOD_S = 0.002
+CONTROL_PERIOD_S = load_dbc().control_period_ns / 1e9  # the node polls once a control step
 
 
 def _frame(data_hex: str) -> can.Message:
