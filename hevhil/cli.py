@@ -12,7 +12,7 @@ import argparse
 import importlib
 import logging
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from hevhil import __version__, console
@@ -39,15 +39,30 @@ TOOLS = (
     ("inject", "a third node putting a timed fault plan on the bus"),
     ("diag", "UDS tester: DTCs, live values, calibration writes, reset (the diag extra)"),
     ("dashboard", "live dashboard in the browser: plots, message health, every signal"),
+    ("busload", "worst-case bus load of the DBC's cyclic frames, and the UDS budget"),
 )
 
 
 def _add_tool(sub: Any, name: str, summary: str) -> None:
-    module = importlib.import_module(f"hevhil.tools.{name}")
+    try:
+        module = importlib.import_module(f"hevhil.tools.{name}")
+    except ImportError as exc:  # a dependency missing: the others still work, this one says why
+        # every token after the name is taken as it comes (no prefix: "--plan" too)
+        p = sub.add_parser(name, help=f"{summary} (unavailable)", add_help=False,
+                           prefix_chars="\0")
+        p.add_argument("ignored", nargs="*", help=argparse.SUPPRESS)
+        p.set_defaults(func=_unavailable(name, exc))
+        return
     options = getattr(module, "parser_options", lambda: {"parents": [console_flags()]})()
     p = sub.add_parser(name, help=summary, **options)
     getattr(module, f"add_{name}_arguments")(p)
     p.set_defaults(func=getattr(module, f"run_{name}"))
+
+
+def _unavailable(name: str, exc: ImportError) -> Callable[[argparse.Namespace], int]:
+    def refuse(_args: argparse.Namespace) -> int:
+        raise HevhilError(f'command "{name}" is unavailable: "{exc}"')
+    return refuse
 
 
 def build_parser() -> argparse.ArgumentParser:

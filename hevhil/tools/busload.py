@@ -6,7 +6,8 @@ Real-Time Systems 35 (2007), Eq. (1): C = g + 8s + 13 + floor((g + 8s - 1) / 4) 
 g = 34 (11-bit ID) or 54 (29-bit ID) stuffable header bits and s data bytes. It counts SOF to
 EOF plus the 3-bit interframe space, so it is the bus time a frame really occupies.
 
-Run `python -m hevhil.tools.busload [DBC] [--bitrate N] [--uds-rate R]` to print the table.
+Run `hevhil busload [DBC] [--bitrate N] [--uds-rate R]` (or `python -m hevhil.tools.busload`)
+to print the table.
 
 Diagnostic traffic (UDS over ISO-TP, `hevhil.protocol.uds.catalog`) is not in the DBC and has no
 cycle:
@@ -163,26 +164,42 @@ def render(result: BusLoad, uds_rate: float = UDS_RATE) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    summary = __doc__.splitlines()[0]
-    parser = argparse.ArgumentParser(prog="python -m hevhil.tools.busload", description=summary)
+def add_busload_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("dbc", nargs="?", type=Path, default=default_dbc_path(),
                         help="DBC file (default: the shipped one, %(default)s)")
     parser.add_argument("--bitrate", type=int, help="bit/s (default: the DBC's Baudrate)")
-    console.add_verbosity_arguments(parser)
     parser.add_argument("--uds-rate", type=float, default=UDS_RATE, metavar="R",
                         help="diagnostic requests/s to budget (default: %(default)g)")
+
+
+def run_busload(args: argparse.Namespace) -> int:
+    """`hevhil busload`: the table; a DBC that cannot be read or rated is one BusLoadError."""
+    try:
+        db = cantools.database.load_file(args.dbc)
+    except (OSError, cantools.database.UnsupportedDatabaseFormatError) as error:
+        raise BusLoadError(f"{args.dbc}: {error}") from None
+    if not isinstance(db, cantools.database.can.Database):
+        raise BusLoadError(f"{args.dbc}: not a CAN database")
+    try:
+        print(render(bus_load(db, args.bitrate), args.uds_rate))
+    except BusLoadError as error:
+        raise BusLoadError(f"{args.dbc}: {error}") from None
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`python -m hevhil.tools.busload`, the same as `hevhil busload`."""
+    parser = argparse.ArgumentParser(prog="python -m hevhil.tools.busload",
+                                     description=__doc__.splitlines()[0])
+    add_busload_arguments(parser)
+    console.add_verbosity_arguments(parser)
     args = parser.parse_args(argv)
     console.setup("hevhil.tools.busload", console.verbosity(args))
     try:
-        db = cantools.database.load_file(args.dbc)
-        if not isinstance(db, cantools.database.can.Database):
-            raise BusLoadError("not a CAN database")
-        print(render(bus_load(db, args.bitrate), args.uds_rate))
-    except (OSError, BusLoadError, cantools.database.UnsupportedDatabaseFormatError) as error:
-        log.error("%s: %s", args.dbc, error)
+        return run_busload(args)
+    except BusLoadError as error:
+        log.error("%s", error)
         return 2
-    return 0
 
 
 if __name__ == "__main__":

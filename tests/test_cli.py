@@ -1,0 +1,33 @@
+"""The `hevhil` command: one module per command under hevhil.tools, each listed by cli.TOOLS; a
+command whose module cannot be imported (an optional dependency missing) is still listed and
+answers with one line, and the others work."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+from hevhil import tools
+from hevhil.cli import TOOLS, build_parser, main
+
+DBC = Path(__file__).resolve().parents[1] / "dbc" / "hev_powertrain.dbc"
+
+
+def test_every_tool_module_is_a_command() -> None:
+    modules = {p.stem for p in Path(tools.__file__).parent.iterdir()
+               if p.suffix == ".py" and p.stem != "__init__" or (p / "__init__.py").is_file()}
+    assert modules == {name for name, _ in TOOLS}
+
+
+def test_a_command_that_cannot_import_is_listed_and_says_why_in_one_line(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setitem(sys.modules, "hevhil.tools.sweep", None)  # importing it fails
+    assert "(unavailable)" in build_parser().format_help()
+    assert main(["sweep", "--plan", "sweeps/smoke.yaml"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('hevhil: error: command "sweep" is unavailable: "import of '
+                          'hevhil.tools.sweep halted') and err.count("\n") == 1
+    assert main(["busload", str(DBC)]) == 0  # the others are untouched
+    assert "worst-case stuffing" in capsys.readouterr().out
