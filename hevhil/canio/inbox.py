@@ -33,7 +33,7 @@ def is_junk(exc: Exception) -> bool:
             and not isinstance(cause, OSError))
 
 
-def count_error(errors: Counter, exc: Exception) -> str:
+def count_error(errors: Counter[str], exc: Exception) -> str:
     """Book a reception error as junk or bus_error; its one-line description."""
     errors["junk" if is_junk(exc) else "bus_error"] += 1
     return f"{type(exc).__name__}: {exc}"
@@ -44,7 +44,7 @@ class Inbox(can.Listener):
 
     def __init__(self) -> None:
         self.frames: queue.SimpleQueue[tuple[int, can.Message]] = queue.SimpleQueue()
-        self.errors: Counter = Counter()
+        self.errors: Counter[str] = Counter()
         self.last_error: str = ""
 
     def on_message_received(self, msg: can.Message) -> None:
@@ -82,7 +82,7 @@ class BusReader:
     def __init__(self, bus: can.BusABC, listeners: list[can.Listener] | None = None) -> None:
         self.bus = bus
         self.listeners = listeners or []
-        self.errors: Counter = Counter()
+        self.errors: Counter[str] = Counter()
         self.last_error: str = ""
 
     def get(self, timeout_s: float | None) -> tuple[int, can.Message] | None:

@@ -103,11 +103,11 @@ class _Assembler:
     """Classic BPF with symbolic jump targets, resolved to relative offsets at the end."""
 
     def __init__(self) -> None:
-        self.code: list[list] = []
+        self.code: list[tuple[int, int | str, int | str, int | str]] = []
         self.labels: dict[str, int] = {}
 
     def emit(self, code: int, jt: int | str, jf: int | str, k: int | str) -> None:
-        self.code.append([code, jt, jf, k])
+        self.code.append((code, jt, jf, k))
 
     def label(self, name: str) -> None:
         self.labels[name] = len(self.code)
@@ -120,10 +120,12 @@ class _Assembler:
             if code == JA:
                 out.append((code, 0, 0, self._offset(k, pc)))
                 continue
-            jt, jf = self._offset(jt, pc), self._offset(jf, pc)
-            if max(jt, jf) > MAX_JUMP:
-                raise ValueError(f"a BPF jump of {max(jt, jf)} instructions (at most {MAX_JUMP})")
-            out.append((code, jt, jf, k))
+            true, false = self._offset(jt, pc), self._offset(jf, pc)
+            if max(true, false) > MAX_JUMP:
+                raise ValueError(f"a BPF jump of {max(true, false)} instructions "
+                                 f"(at most {MAX_JUMP})")
+            assert isinstance(k, int), f"a label ({k}) as the operand of a conditional jump"
+            out.append((code, true, false, k))
         return out
 
     def _offset(self, target: int | str, pc: int) -> int:

@@ -122,7 +122,7 @@ def _step(path: Path, i: int, raw: Any, dbc: Dbc, where: str) -> Step:
     return Step(i, checked["at"], checked["for"], action, args)
 
 
-def _text(path: Path, prefix: str, key: str, raw: dict, dbc: Dbc) -> str:
+def _text(path: Path, prefix: str, key: str, raw: dict[str, Any], dbc: Dbc) -> str:
     value = raw.get(key)
     if key == "message":
         names = [m.name for m in dbc.db.messages]

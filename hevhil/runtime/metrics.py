@@ -108,7 +108,7 @@ def lowpass_zero_phase(x: np.ndarray, dt: float, cutoff_hz: float) -> np.ndarray
     return _biquad(forward[::-1], b, a)[::-1]
 
 
-def _biquad(x: np.ndarray, b: tuple, a: tuple) -> np.ndarray:
+def _biquad(x: np.ndarray, b: tuple[float, float, float], a: tuple[float, float]) -> np.ndarray:
     y = np.empty_like(x)
     if x.size == 0:
         return y
@@ -127,7 +127,8 @@ def _biquad(x: np.ndarray, b: tuple, a: tuple) -> np.ndarray:
 def jerk(t: np.ndarray, accel: np.ndarray) -> np.ndarray:
     """Vehicle jerk [m/s^3] from acceleration samples on a uniform time grid."""
     dt = float(np.median(np.diff(t)))
-    return np.gradient(lowpass_zero_phase(accel, dt, JERK_CUTOFF_HZ), dt)
+    rate: np.ndarray = np.gradient(lowpass_zero_phase(accel, dt, JERK_CUTOFF_HZ), dt)
+    return rate
 
 
 def slip_phase(t: np.ndarray, clutch_state: np.ndarray) -> tuple[float, float]:
@@ -218,7 +219,8 @@ def below_trend(t: np.ndarray, w_m: np.ndarray, t1: float) -> np.ndarray | None:
     if before.sum() < 2:
         return None
     slope, offset = np.polyfit(t[before] - t1, w_m[before], 1)
-    return slope * (t - t1) + offset - w_m
+    below: np.ndarray = slope * (t - t1) + offset - w_m
+    return below
 
 
 def _dip(t: np.ndarray, w_m: np.ndarray, t_c: np.ndarray, t1: float,
