@@ -7,6 +7,7 @@ Clutch Slipping Process", Applied Sciences 2022, 12(16), 8317.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -240,7 +241,7 @@ def test_gp_smc_without_a_step_is_eq_13_with_the_shaft_of_eq_16() -> None:
     assert u_gp - u_smc == pytest.approx(gp.terms["wheel side"] - smc.terms["wheel side"])
 
 
-def fine_rk4(f, x: float, h: float, n: int = 7000) -> float:  # noqa: ANN001
+def fine_rk4(f: Callable[[float, float], float], x: float, h: float, n: int = 7000) -> float:
     """The reference: classical RK4 at a step n times finer (not the scheme under test)."""
     dt = h / n
     for i in range(n):
@@ -360,9 +361,8 @@ def test_both_laws_share_the_surface_from_the_calibration() -> None:
                     config.controllers)
     assert cal.gp_smc.smc is cal.smc  # k, alpha, chi, sigma, the nominal model and the delay
     assert not cal.smc.compensation.enabled  # compensation: one object; off by default
+    surface = config.controllers.surface
     assert replace(cal.smc.surface) == SurfaceParams(
-        k=config.controllers["surface"]["k"], alpha=config.controllers["surface"]["alpha_per_s"],
-        chi=config.controllers["surface"]["chi_nm"],
-        sigma=config.controllers["surface"]["sigma_rad_s"])
-    assert cal.gp_smc.k_s == config.vehicle["shaft"]["stiffness"]
+        k=surface.k, alpha=surface.alpha_per_s, chi=surface.chi_nm, sigma=surface.sigma_rad_s)
+    assert cal.gp_smc.k_s == config.vehicle.shaft.stiffness
     assert_allclose(cal.smc.j_w, J_WHEEL)
