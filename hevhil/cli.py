@@ -39,6 +39,7 @@ TOOLS = (
     ("inject", "a third node putting a timed fault plan on the bus"),
     ("diag", "UDS tester: DTCs, live values, calibration writes, reset (the diag extra)"),
     ("dashboard", "live dashboard in the browser: plots, message health, every signal"),
+    ("export", "a frame log in another format (.log/.asc/.blf/.mf4); --decode: MDF 4 signals"),
 )
 
 

@@ -1,10 +1,11 @@
-"""Record a run's CAN frames to a file a killed process still leaves readable.
+"""Record a run's CAN frames to a file (one a killed process still leaves readable but .mf4).
 
 `open_log(path, ...)` takes python-can's writer for the extension (`can.Logger`):
 
     .log  candump -l text, `(1700000000.123456) vcan0 0B1#0102...`  (CanutilsLogWriter)
     .asc  Vector ASCII                                               (ASCWriter)
     .blf  Vector binary logging format, zlib containers               (BLFWriter)
+    .mf4  ASAM MDF 4 bus logging, the DBC attached (the mdf extra)     (MF4Writer, asammdf)
 
 The returned `Recorder` is a python-can Listener: add it to a `can.Notifier` for the frames a
 node receives and call `recorder.log(msg)` for the frames it sends (a socketcan bus does not
@@ -18,6 +19,9 @@ guarantees after a kill:
 - .blf: every flushed container is readable; the file header keeps its start-up values
   (object count 0), which python-can's BLFReader does not rely on. A container cut short
   at the end of the file is the killed writer's: `read_log` stops there and says so.
+- .mf4: nothing. python-can's MF4Writer writes the file when it stops, which a clean end,
+  SIGTERM or Ctrl-C does (`hevhil.canio.mdf`); a SIGKILL leaves it empty, and `read_log` says
+  so. Record .log or .blf where that matters, and convert with `hevhil export`.
 
 Anything else that cannot be read is a corrupt log: `read_log` raises a LogError naming the
 file, where it went bad (line, or byte offset) and how many frames it read before. (In an
@@ -49,17 +53,15 @@ import cantools
 from can.io.generic import FileIOMessageWriter, MessageWriter
 
 from hevhil import __version__
-from hevhil.errors import HevhilError
+from hevhil.canio import mdf
+from hevhil.errors import LogError
 
-FORMATS = {".log": "candump -l", ".asc": "Vector ASC", ".blf": "Vector BLF"}
+FORMATS = {".log": "candump -l", ".asc": "Vector ASC", ".blf": "Vector BLF",
+           mdf.SUFFIX: "ASAM MDF 4 bus logging"}
 FLUSH_INTERVAL_S = 0.25
 _POLL_S = 0.05
 
 log = logging.getLogger(__name__)
-
-
-class LogError(HevhilError, ValueError):
-    """A log file that cannot be written or read (unknown extension, unwritable folder)."""
 
 
 def sidecar_path(path: Path | str) -> Path:
@@ -68,12 +70,22 @@ def sidecar_path(path: Path | str) -> Path:
     return path.with_name(path.name + ".json")
 
 
-def check_log_path(path: Path | str) -> Path:
-    """`path` if its extension is a supported format and its folder exists, else LogError."""
+def check_format(path: Path | str) -> Path:
+    """`path` if its extension is a supported format whose writer and reader are installed,
+    else LogError (the .mf4 one names its extra)."""
     path = Path(path)
     if path.suffix.lower() not in FORMATS:
         raise LogError(f"{path}: unknown log format {path.suffix or '(no extension)'!r} "
                        f"(expected one of {', '.join(FORMATS)})")
+    if path.suffix.lower() == mdf.SUFFIX:
+        mdf.require(path)
+    return path
+
+
+def check_log_path(path: Path | str) -> Path:
+    """`path` if its format can be written (`check_format`) and its folder exists, else
+    LogError."""
+    path = check_format(path)
     if not path.parent.is_dir():
         raise LogError(f"{path}: folder {path.parent} does not exist")
     return path
@@ -82,15 +94,16 @@ def check_log_path(path: Path | str) -> Path:
 class Recorder(can.Listener):
     """Queues frames from any thread; a writer thread writes and flushes them."""
 
-    def __init__(self, path: Path | str) -> None:
+    def __init__(self, path: Path | str, database: Path | str | None = None) -> None:
         self.path = check_log_path(path)
         self.errors = 0
         self.written = 0
         self._queue: queue.SimpleQueue[can.Message | None] = queue.SimpleQueue()
         try:
             # candump -l names an interface; python-can's writer says vcan0 for frames that
-            # have none (udp_multicast's)
-            self._writer = can.Logger(self.path)
+            # have none (udp_multicast's). An .mf4 carries the DBC, as a measurement file does.
+            attach = database is not None and self.path.suffix.lower() == mdf.SUFFIX
+            self._writer = can.Logger(self.path, **({"database": database} if attach else {}))
         except OSError as exc:
             raise LogError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
         self._thread = threading.Thread(target=self._run, name=f"log {self.path.name}",
@@ -179,7 +192,8 @@ def write_sidecar(path: Path | str, *, case: str | None = None, config: Any = No
 
 def open_log(path: Path | str, **sidecar: Any) -> Recorder:
     """A started Recorder on `path` with its JSON sidecar written (see `write_sidecar`)."""
-    recorder = Recorder(path)
+    dbc = sidecar.get("dbc")
+    recorder = Recorder(path, database=None if dbc is None else dbc.path)
     try:
         write_sidecar(recorder.path, **sidecar)
     except OSError as exc:
@@ -197,22 +211,22 @@ class AddsArguments(Protocol):
 def add_log_argument(parser: AddsArguments) -> None:
     """`--log FILE`, the same for every hevhil process that records."""
     parser.add_argument("--log", metavar="FILE", type=Path,
-                        help="record every frame to FILE (.log candump -l, .asc or .blf, "
-                             "by extension) with a FILE.json sidecar")
+                        help="record every frame to FILE (.log candump -l, .asc, .blf or .mf4 "
+                             "ASAM MDF 4 with the mdf extra, by extension) with a FILE.json "
+                             "sidecar")
 
 
 def read_log(path: Path | str) -> Iterator[can.Message]:
     """The frames of a log, in file order. A record cut short at the very end (a killed
     writer's) ends it, with a line saying so; a corrupt record anywhere else is a LogError
     naming the file, the place and the frames read before it."""
-    path = Path(path)
-    if path.suffix.lower() not in FORMATS:
-        raise LogError(f"{path}: unknown log format {path.suffix!r} "
-                       f"(expected one of {', '.join(FORMATS)})")
+    path = check_format(path)
     if not path.is_file():
         raise LogError(f"{path}: no such log file")
     if path.suffix.lower() == ".blf":
         yield from _read_blf(path)
+    elif path.suffix.lower() == mdf.SUFFIX:
+        yield from mdf.read_mf4(path)
     else:
         yield from _read_text(path)
 
