@@ -40,6 +40,7 @@ TOOLS = (
     ("diag", "UDS tester: DTCs, live values, calibration writes, reset (the diag extra)"),
     ("dashboard", "live dashboard in the browser: plots, message health, every signal"),
     ("export", "a frame log in another format (.log/.asc/.blf/.mf4); --decode: MDF 4 signals"),
+    ("replay", "a recorded run played back into one node, its answers compared signal by signal"),
 )
 
 

@@ -12,7 +12,8 @@ as hevhil.runtime.metrics measures it); engine, motor and clutch torques [Nm]; t
 vehicle jerk [m/s^3] (hevhil.runtime.metrics.jerk, the filter the metrics use) with the comfort
 limits. Engine and motor torques are the plant's actual ones when the trace has T_e / T_m columns,
 else the ECU's requests, labelled as such. `jerk_figure` puts the three cases' jerks on one
-plot.
+plot. `replay_figure` shows, for `hevhil replay`, each signal that parted from its recording:
+recorded against replayed, and the step where they part.
 
 matplotlib is the `plot` extra; without it these functions raise a one-line PlotError.
 """
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hevhil.analysis.compare import Comparison
 from hevhil.analysis.paper import CASE_NAMES
 from hevhil.errors import HevhilError
 from hevhil.runtime import metrics
@@ -169,5 +171,47 @@ def jerk_figure(traces: Mapping[str, Mapping[str, np.ndarray]], path: Path,
     axes[1].set_xlabel("time [s]")
     axes[0].set_title(f"Vehicle jerk, all cases (below: without case {largest})\n{source}",
                       fontsize="medium")
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+REPLAY_PANELS = 8  # signals in a replay's figure, at most (the first to part come first)
+
+
+def replay_figure(comparison: Comparison, path: Path, source: str) -> Path:
+    """Per signal that differs: recorded against replayed (left), and the difference beside
+    the tolerance band (right), with the step where they part."""
+    period = comparison.period_s
+    differing = sorted(comparison.differing, key=lambda s: s.first_step or 0)[:REPLAY_PANELS]
+    if not differing:
+        raise PlotError(f"{path}: no signal differs from the recording: nothing to draw")
+    fig = _figure(1.0 + 2.0 * len(differing))
+    axes = fig.subplots(len(differing), 2, sharex=True, squeeze=False)
+    for (ax, diff_ax), signal in zip(axes, differing, strict=True):
+        t = signal.steps * period
+        first = signal.first_step or 0
+        unit = f" [{signal.unit}]" if signal.unit else ""
+        ax.plot(t, signal.recorded, color="tab:blue", label="recorded")
+        ax.plot(t, signal.replayed, color="tab:orange", linestyle="--", label="replayed")
+        ax.set_ylabel(f"{signal.signal}{unit}")
+        ax.set_title(signal.message, loc="left", fontsize="small")
+        diff_ax.plot(t, signal.replayed - signal.recorded, color="tab:purple",
+                     label="replayed - recorded")
+        diff_ax.axhspan(-signal.tolerance, signal.tolerance, color="tab:green", alpha=0.15,
+                        label=f"tolerance ({comparison.tolerance_steps:g} DBC step"
+                              f"{'s' if comparison.tolerance_steps != 1 else ''})")
+        diff_ax.set_ylabel(f"difference{unit}")
+        for each in (ax, diff_ax):
+            each.axvline(first * period, color="tab:red", linewidth=0.8,
+                         label=f"parts at step {first} (t = {first * period:.3f} s)")
+            each.grid(True, alpha=0.3)
+            each.legend(loc="upper left", fontsize="small")
+    for each in axes[-1]:
+        each.set_xlabel("time [s]")
+    more = len(comparison.differing) - len(differing)
+    what = f"the {len(differing)} signals that differ" if len(differing) > 1 else \
+        "the signal that differs"
+    fig.suptitle(f"{source}: recorded against replayed, {what}"
+                 + (f" first ({more} more not shown)" if more > 0 else ""), fontsize="medium")
     fig.savefig(path, dpi=DPI)
     return path
