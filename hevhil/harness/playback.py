@@ -11,8 +11,9 @@ sender of its first step frame, the plant, whose PLANT_Speeds Step the ECU's ECU
 - into the plant (it leads): the ECU's recorded frames in order; before each step frame
   (ECU_Command, step k) wait for the plant's step frame of step k, which a lockstep plant sends
   and then waits on. Before step 0 the plant waits for the ECU's heartbeat: what the recording
-  holds before the ECU's first step frame is sent, and its last frame re-sent every cycle of its
-  message until the plant is heard, as a waiting ECU announces itself.
+  holds before the ECU's first step frame is sent, and its last frame re-sent every ANNOUNCE_S
+  until the plant is heard, as a waiting ECU announces itself (a plant that was still starting
+  missed the first; one that hears two takes the second for a repeat, which changes nothing).
 
 The frames are python-can Messages from `read_log`, sent as recorded (CRC, alive counter and
 Step included) as copies without the channel and direction of the log. `pace` plays them at the
@@ -36,6 +37,7 @@ from hevhil.protocol.dbc import CONTROL_MESSAGES, STEP, Dbc
 from hevhil.runtime.node_cli import PeerLost
 
 POLL_S = 0.1  # how often a wait looks whether the node's process still runs
+ANNOUNCE_S = 0.1  # how often a leader that has not spoken yet is sent the start-up frame again
 
 
 def step_message(dbc: Dbc, node: str) -> str:
@@ -84,7 +86,6 @@ class Playback:
         self._other_step = dbc.message(step_message(dbc, other)).frame_id
         self._node_step = dbc.message(step_message(dbc, node)).frame_id
         self._step_bits = dbc.layout(step_message(dbc, other)).signal(STEP)
-        self._cycle_s = {m.frame_id: dbc.cycle_ns(m.name) / 1e9 for m in dbc.db.messages}
         self._modulo = dbc.step_modulo
         self.steps = _check_steps(played, self._other_step, self._step_bits.raw, self._modulo,
                                   source, step_message(dbc, other))
@@ -127,8 +128,7 @@ class Playback:
         deadline = time.monotonic() + self.timeout_s
         for msg in self._before if self.leads else ():
             self._send(msg)
-        resend_at = time.monotonic() + (self._cycle_s[self._before[-1].arbitration_id]
-                                        if self.leads else self.timeout_s)
+        resend_at = time.monotonic() + (ANNOUNCE_S if self.leads else self.timeout_s)
         while not self.answers:
             now = time.monotonic()
             if now >= deadline:
@@ -136,7 +136,7 @@ class Playback:
                                f"it running on the same bus, on the lockstep clock?")
             if self.leads and now >= resend_at:
                 self._send(self._before[-1])
-                resend_at = now + self._cycle_s[self._before[-1].arbitration_id]
+                resend_at = now + ANNOUNCE_S
             self._receive(min(POLL_S, resend_at - now, deadline - now))
             self._check_alive()
 

@@ -55,6 +55,7 @@ from hevhil.runtime.node_cli import (
 )
 
 NODES = {"ecu": ("ECU", "ecu_node"), "plant": ("PLANT", "plant_node")}
+RECORDED = "the recording's"  # --case's default here: what the recording ran
 SPEEDS = ("1", "max")
 QUIET_S = 0.2  # after the last step: the node's last cyclic frames
 EXIT_WAIT_S = 30.0  # for the node's process to end once it answered its last step
@@ -89,7 +90,7 @@ def _add_own(parser: argparse.ArgumentParser | argparse._ArgumentGroup,
 def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("recording", type=Path, metavar="LOG",
                         help="the recorded run (.log, .asc, .blf or .mf4)")
-    parser.set_defaults(case=None, clock="lockstep")  # the recording's case; always lockstep
+    parser.set_defaults(case=RECORDED, clock="lockstep")  # lockstep only (see run_replay)
     _add_own(parser.add_argument_group("hevhil replay"))
 
 
@@ -119,7 +120,7 @@ def resolve(args: argparse.Namespace, frames: list[can.Message], dbc: Dbc,
             source: Path) -> Resolved:
     """--case and --config: as given, else the recording's."""
     sidecar = _sidecar(source)
-    if args.case is not None:
+    if args.case != RECORDED:
         case, case_from = args.case, "--case"
     elif sidecar.get("case"):
         case, case_from = str(sidecar["case"]), f"from {sidecar_path(source).name}"

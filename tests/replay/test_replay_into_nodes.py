@@ -65,19 +65,26 @@ def test_an_ecu_with_one_changed_gain_parts_where_the_slip_starts(
     status, out, err = replay(capsys, recording.log, "--into", "ecu", "--config", changed_config,
                               "--figure", figure)
     assert status == 1, err[-3000:]
+    verdict = out.strip().splitlines()[-1]
+    found = re.fullmatch(r"FAIL: \d+ signals? beyond 1 DBC step; the replay parts from the "
+                         r"recording at step (\d+) \(t = ([\d.]+) s\): "
+                         r"ECU_Command\.MotorTorqueReq.*", verdict)
+    assert found, (verdict, CHANGED_GAIN)
+    parts = int(found.group(1))
     dbc = load_dbc()
+    period_s = dbc.control_period_ns / 1e9
+    assert found.group(2) == f"{parts * period_s:.3f}"
+    # The gain acts only while the clutch slips, through chi theta(S), and the surface S starts
+    # the slip at zero (M0 = k (x(0) - x_d(0)), Eq. 12): the replay parts inside the slip,
+    # after its first step, and never before it.
     modes = dbc.layout("ECU_Command").signal("DriveMode")
     commands = payloads(list(read_log(recording.log)), "ECU")["ECU_Command"]
     slip = dbc.code("DriveMode", "CLUTCH_SLIP")
     first_slip = next(k for k, data in enumerate(commands) if modes.raw(data) == slip)
-    # The switching gain multiplies sat(S / phi), and the surface S starts the slip at zero
-    # (M0 = k (x(0) - x_d(0)), Eq. 12): the gain shows from the slip's second step.
-    parts = first_slip + 1
-    verdict = out.strip().splitlines()[-1]
-    assert re.fullmatch(rf"FAIL: \d+ signals? beyond 1 DBC step; the replay parts from the "
-                        rf"recording at step {parts} \(t = {parts * 0.002:.3f} s\): "
-                        r"ECU_Command\.MotorTorqueReq.*", verdict), (verdict, CHANGED_GAIN)
+    assert first_slip < parts and all(modes.raw(c) == slip for c in commands[first_slip:parts + 1])
     rows = {line.split()[0]: line for line in out.splitlines() if line.startswith("  ECU_")}
+    assert rows["ECU_Command.MotorTorqueReq"].rstrip().endswith(
+        f"{parts} (t = {parts * period_s:.3f} s)")
     assert rows["ECU_Command.EngineTorqueReq"].rstrip().endswith(" -")  # the engine's law as was
     assert figure.read_bytes()[:8] == PNG
 
@@ -122,3 +129,14 @@ def test_an_ecu_that_cannot_start_fails_the_replay_at_once(
                                "--peer-timeout", "60")
     assert status == 1
     assert "the ECU stopped after 0 steps" in err  # seen when it ended, not after 60 s
+
+
+def test_the_first_seconds_of_a_recording_replay_alone(
+        recording: Recording, capsys: pytest.CaptureFixture[str]) -> None:
+    status, out, err = replay(capsys, recording.mf4, "--into", "plant", "--duration", "1",
+                              "--json")
+    assert status == 0, err[-3000:]
+    result = json.loads(out)
+    assert result["passed"] and result["steps"] == STEPS // 3
+    assert result["frames"]["PLANT_Speeds"] == {"recorded": STEPS // 3, "replayed": STEPS // 3}
+    assert result["frames"]["PLANT_Status"] == {"recorded": 10, "replayed": 10}
