@@ -39,6 +39,8 @@ TOOLS = (
     ("inject", "a third node putting a timed fault plan on the bus"),
     ("diag", "UDS tester: DTCs, live values, calibration writes, reset (the diag extra)"),
     ("dashboard", "live dashboard in the browser: plots, message health, every signal"),
+    ("export", "a frame log in another format (.log/.asc/.blf/.mf4); --decode: MDF 4 signals"),
+    ("replay", "a recorded run played back into one node, its answers compared signal by signal"),
     ("busload", "worst-case bus load of the DBC's cyclic frames, and the UDS budget"),
 )
 
