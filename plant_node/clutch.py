@@ -1,18 +1,21 @@
 """Single dry clutch: its states (the DBC's ClutchState table) and the lock-up merge.
 
 The friction law and capacity are in driveline.py (hot loop); the switching
-logic (which state, when) is in plant.py.
+logic (which state, when) is in stepper.py.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
+from hevhil.compiled import jit
 from hevhil.protocol.tables import ClutchState
-from plant_node.params import Params
 
 __all__ = ["ClutchState", "merge_speeds"]  # the states are the DBC's table (checked at load)
 
 
-def merge_speeds(w_e: float, w_m: float, p: Params) -> tuple[float, float]:
+@jit
+def merge_speeds(w_e: float, w_m: float, p: Any) -> tuple[float, float]:
     """Common speed conserving J_e w_e + J_m w_m, and the kinetic energy the merge dissipates.
 
     Lock-up is located where the slip crosses zero, so the loss is tiny; it is

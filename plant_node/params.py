@@ -1,7 +1,8 @@
 """Flat, derived plant parameters in SI units, built once from the validated vehicle.yaml.
 
-The hot loop reads attributes of one flat object; the typed configuration's sections and
-the unit conversions are read here, never per step.
+`Params` is the typed object; `params_record(params)` the numpy record the compiled kernels
+read it from (`hevhil.compiled`: every field a float, booleans 0/1). The typed
+configuration's sections and the unit conversions are read here, never per step.
 """
 
 from __future__ import annotations
@@ -11,6 +12,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
+from hevhil.compiled import params_record
 from hevhil.config.schema import checked
 from hevhil.config.vehicle import VehicleConfig
 from plant_node.units import rpm_to_rad_s
@@ -115,6 +119,11 @@ def params_from_config(cfg: VehicleConfig | Mapping[str, Any]) -> Params:
         gear=gb.gear, i_g=gb.ratio, i_0=gb.final_drive,
         i_tot=gb.ratio * gb.final_drive, k_s=sh.stiffness, b_s=sh.damping,
     )
+
+
+def plant_record(p: Params) -> np.ndarray:
+    """The parameters as the kernels read them (a one-element record)."""
+    return params_record(p)
 
 
 def torsional_frequency(p: Params) -> float:

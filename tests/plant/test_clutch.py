@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numba import njit
 from driving import changed, command, run, transition
 
 from hevhil.config.vehicle import VehicleConfig
 from plant_node.driveline import friction_coefficient
-from plant_node.params import params_from_config
-from plant_node.plant import Plant, locate_zero
+from plant_node.params import params_from_config, plant_record
+from plant_node.plant import Plant
+from plant_node.stepper import locate_zero
 
 
 def record(plant: Plant) -> tuple[int, float, float, float]:
@@ -75,13 +77,13 @@ def test_breaks_away_once_when_clamp_drops_under_torque(vehicle: VehicleConfig) 
 
 
 def test_mu_falls_with_lining_temperature(vehicle: VehicleConfig) -> None:
-    p = params_from_config(vehicle)
+    p = plant_record(params_from_config(vehicle))[0]
     temps = np.linspace(20.0, 300.0, 15)
     mus = np.array([friction_coefficient(p, t) for t in temps])
     assert np.all(np.diff(mus) <= 0) and mus[0] > mus[-1]
     assert mus.min() >= vehicle.thermal.mu_min and mus.max() <= vehicle.thermal.mu_max
     assert friction_coefficient(p, vehicle.thermal.reference_degc) == pytest.approx(0.3)
-    constant = params_from_config(changed(vehicle, "thermal", enabled=False))
+    constant = plant_record(params_from_config(changed(vehicle, "thermal", enabled=False)))[0]
     assert {friction_coefficient(constant, t) for t in temps} == {vehicle.clutch.mu0}
 
 
@@ -101,18 +103,25 @@ def test_long_slip_heats_the_lining_and_lowers_capacity(vehicle: VehicleConfig) 
     assert all(r[2] == 1 for r in rows[100:])
 
 
+@njit
+def _line(t: float, ctx: tuple[()]) -> float:
+    return 0.4e-3 - t
+
+
+@njit
+def _jump(t: float, ctx: tuple[()]) -> float:
+    return 1.0 if t < 0.3e-3 else -1.0
+
+
 def test_the_event_search_converges_on_a_smooth_crossing() -> None:
-    t, converged = locate_zero(lambda t: 0.4e-3 - t, 0.4e-3, -0.6e-3, 1e-3, tol=1e-12)
+    t, converged = locate_zero(_line, (), 0.4e-3, -0.6e-3, 1e-3, tol=1e-12)
     assert converged and t == pytest.approx(0.4e-3, abs=1e-12)
 
 
 def test_an_event_search_that_cannot_converge_says_so_and_ends_at_the_crossing() -> None:
     """A function that jumps across zero never gets within the tolerance: the search ends at
     its last estimate, which brackets the jump, and reports that it did not converge."""
-    def jump(t: float) -> float:
-        return 1.0 if t < 0.3e-3 else -1.0
-
-    t, converged = locate_zero(jump, 1.0, -1.0, 1e-3, tol=1e-9, iterations=60)
+    t, converged = locate_zero(_jump, (), 1.0, -1.0, 1e-3, tol=1e-9, iterations=60)
     assert not converged and t == pytest.approx(0.3e-3, abs=1e-6)
 
 

@@ -1,0 +1,123 @@
+"""How the hot path is compiled: one decorator, and state and parameters as numpy records.
+
+Every kernel of the plant, the ECU, the codec and the in-process loop is a plain function under
+`jit` (numba's ``njit(cache=True)``): compiled on its first call, the machine code kept on disk
+beside the source (``__pycache__``, or ``NUMBA_CACHE_DIR``), so the next process loads it instead
+of compiling. ``NUMBA_DISABLE_JIT=1`` runs the very same functions as Python (for debugging, and
+where compiling does not pay: the TCG virtual machine of ``.ci/vcan-vm``).
+
+State and parameters live in numpy structured records (one-element arrays of a structured
+dtype, fields by name, records nested as the parts are): a kernel reads ``p.j_e`` and writes
+``s.w_e`` as Python would, the records cross into compiled code by reference, and a call from
+Python costs about 0.5 us (a NamedTuple of 50 floats costs 4 us, being unboxed field by field).
+
+- `record(dtype)` makes one zeroed record; `RecordView` lets Python read and write its fields
+  as attributes (nested records as views, NaN as None where a field stands for "not yet").
+- `params_dtype(obj)` / `params_record(obj)`: the record of a frozen parameter dataclass, field
+  for field (bool as 0/1, a str by its index in the field's ``choices`` metadata, a nested
+  dataclass as a nested record), so the laws keep their typed parameters and the kernels get
+  numbers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Iterable
+from typing import Any, TypeVar
+
+import numpy as np
+from numba import njit
+
+F = TypeVar("F", bound=Callable[..., Any])
+f8 = np.float64
+
+
+def jit(fn: F) -> F:
+    """numba's ``njit(cache=True)``: compiled once, kept on disk."""
+    compiled: F = njit(cache=True)(fn)
+    return compiled
+
+
+def record(dtype: np.dtype[Any]) -> np.ndarray:
+    """One zeroed record of `dtype` (a one-element array: it crosses into kernels by
+    reference)."""
+    return np.zeros(1, dtype=dtype)
+
+
+def fields(*names: str) -> list[tuple[str, type]]:
+    """float64 fields, for a dtype's list."""
+    return [(name, f8) for name in names]
+
+
+class RecordView:
+    """Attribute access to one record's fields: ``view.m0``, ``view.flight.t_cmd_prev = 450``.
+
+    `optional` names fields where NaN stands for None ("not yet": no previous sample), read
+    and written as None."""
+
+    __slots__ = ("_rec", "_optional")
+
+    def __init__(self, rec: Any, optional: Iterable[str] = ()) -> None:
+        object.__setattr__(self, "_rec", rec)
+        object.__setattr__(self, "_optional", frozenset(optional))
+
+    def __getattr__(self, name: str) -> Any:
+        rec = object.__getattribute__(self, "_rec")
+        try:
+            value = rec[name]
+        except (KeyError, ValueError, IndexError):
+            raise AttributeError(name) from None
+        if isinstance(value, np.void):
+            return RecordView(value, self._optional)
+        if isinstance(value, np.ndarray):
+            return value
+        number = float(value)
+        if name in self._optional and math.isnan(number):
+            return None
+        return number
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        rec = object.__getattribute__(self, "_rec")
+        if name not in (rec.dtype.names or ()):
+            raise AttributeError(name)
+        rec[name] = math.nan if value is None else value
+
+
+def _leaf(value: Any, meta: dict[str, Any], name: str) -> float:
+    if isinstance(value, str):
+        choices = meta.get("choices")
+        if choices is None:
+            raise TypeError(f"{name}: a str parameter needs choices metadata")
+        return float(choices.index(value))
+    if isinstance(value, (bool, int, float, np.floating, np.integer)):
+        return float(value)
+    raise TypeError(f"{name}: expected a number, got {value!r}")
+
+
+def params_dtype(obj: Any) -> np.dtype[Any]:
+    """The record dtype of a parameter dataclass (nested dataclasses nest)."""
+    parts: list[tuple[str, Any]] = []
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            parts.append((f.name, params_dtype(value)))
+        else:
+            parts.append((f.name, f8))
+    return np.dtype(parts)
+
+
+def _fill(rec: Any, obj: Any) -> None:
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            _fill(rec[f.name], value)
+        else:
+            rec[f.name] = _leaf(value, dict(f.metadata), f.name)
+
+
+def params_record(obj: Any) -> np.ndarray:
+    """A parameter dataclass as a one-element record (what the kernels take)."""
+    rec = record(params_dtype(obj))
+    _fill(rec[0], obj)
+    return rec
