@@ -31,8 +31,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
+import numpy as np
+
+from hevhil.compiled import RecordView, jit, params_record, record
 from hevhil.protocol.tables import ClutchState
+
+SLIPPING, LOCKED = int(ClutchState.SLIPPING), int(ClutchState.LOCKED)
+STATE = np.dtype([("force", np.float64)])  # N, the normal force believed to act now
 
 
 @dataclass(frozen=True)
@@ -43,27 +50,65 @@ class ClutchModel:
     force_lag: float  # s, clamp-force actuator time constant
 
 
+@jit
 def sgn(dw: float) -> float:
     """Eq. 4: 1 for ``dw >= 0``, else -1."""
     return 1.0 if dw >= 0.0 else -1.0
 
 
-@dataclass
-class ClutchTorqueEstimate:
-    """``advance(force_cmd, dt)`` each control step, then ``torque(...)`` (Eq. 3)."""
+@jit
+def advance(s: Any, model: Any, force_cmd: float, dt: float) -> None:
+    """The command held over the last ``dt`` through the actuator's first-order lag."""
+    decay = math.exp(-dt / max(model.force_lag, 1e-9)) if dt > 0.0 else 1.0
+    s.force = force_cmd + (s.force - force_cmd) * decay
 
-    model: ClutchModel
-    force: float = 0.0  # N, the normal force believed to act now
+
+@jit
+def torque(s: Any, model: Any, clutch_state: int, w_e: float, w_m: float, t_i: float) -> float:
+    """Eq. 3 for the clutch state on the bus [Nm, DBC sign]; ``t_i`` is the lock branch."""
+    if clutch_state == LOCKED:
+        return t_i
+    if clutch_state == SLIPPING:
+        return model.torque_per_newton * max(s.force, 0.0) * sgn(w_e - w_m)
+    return 0.0
+
+
+@jit
+def _advance(st: np.ndarray, model: np.ndarray, force_cmd: float, dt: float) -> None:
+    advance(st[0], model[0], force_cmd, dt)
+
+
+@jit
+def _torque(st: np.ndarray, model: np.ndarray, clutch_state: int, w_e: float, w_m: float,
+            t_i: float) -> float:
+    return torque(st[0], model[0], clutch_state, w_e, w_m, t_i)
+
+
+class ClutchTorqueEstimate:
+    """``advance(force_cmd, dt)`` each control step, then ``torque(...)`` (Eq. 3); ``st`` the
+    state record (the ECU's own, when it is the ECU's)."""
+
+    def __init__(self, model: ClutchModel, force: float = 0.0,
+                 st: np.ndarray | None = None) -> None:
+        self.model, self._model = model, params_record(model)
+        self.st = record(STATE) if st is None else st
+        if st is None:
+            self.force = force
+
+    @property
+    def force(self) -> float:
+        return float(self.st[0]["force"])
+
+    @force.setter
+    def force(self, value: float) -> None:
+        self.st[0]["force"] = value
+
+    def view(self) -> RecordView:
+        return RecordView(self.st[0])
 
     def advance(self, force_cmd: float, dt: float) -> None:
-        """The command held over the last ``dt`` through the actuator's first-order lag."""
-        decay = math.exp(-dt / max(self.model.force_lag, 1e-9)) if dt > 0.0 else 1.0
-        self.force = force_cmd + (self.force - force_cmd) * decay
+        _advance(self.st, self._model, float(force_cmd), float(dt))
 
     def torque(self, clutch_state: int, w_e: float, w_m: float, t_i: float) -> float:
-        """Eq. 3 for the clutch state on the bus [Nm, DBC sign]; ``t_i`` is the lock branch."""
-        if clutch_state == ClutchState.LOCKED:
-            return t_i
-        if clutch_state == ClutchState.SLIPPING:
-            return self.model.torque_per_newton * max(self.force, 0.0) * sgn(w_e - w_m)
-        return 0.0
+        return _torque(self.st, self._model, int(clutch_state), float(w_e), float(w_m),
+                       float(t_i))

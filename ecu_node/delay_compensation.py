@@ -19,6 +19,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hevhil.compiled import fields, jit
+
+# What is on its way to the driveline, per motor law: the motor torque believed to be acting
+# now and the last command sent [Nm], the clutch torque input at the last step (NaN: none yet)
+# and its filtered rate [Nm/s], and whether the clutch was locked then (0/1).
+FLIGHT = np.dtype(fields("t_m_model", "t_cmd_prev", "t_c_prev", "t_c_rate", "locked_prev"))
+OPTIONAL = ("t_c_prev",)
 
 
 @dataclass(frozen=True)
@@ -29,50 +40,47 @@ class CompensationParams:
     rate_filter: float  # s, low-pass time constant on the clutch torque's rate
 
 
-@dataclass
-class InFlight:
-    """What is on its way to the driveline: ``motor_torque(tau)``, ``clutch_torque(t_c, tau)``.
+# Off (``enabled`` 0), the motor torque is the command in force, acting at once, and the
+# clutch torque is held: Eq. 16 as printed. Call ``observe`` before and ``commanded`` after
+# each law step.
 
-    Off (``enabled`` false), the motor torque is the command in force, acting at once, and the
-    clutch torque is held: Eq. 16 as printed. Call ``observe`` before and ``commanded`` after
-    each law step.
-    """
+@jit
+def reset(f: Any, t_m_now: float) -> None:
+    """A new slip phase, bumpless from the motor torque asked for now."""
+    f.t_m_model = f.t_cmd_prev = t_m_now
+    f.t_c_prev, f.t_c_rate, f.locked_prev = math.nan, 0.0, 0.0
 
-    params: CompensationParams
-    t_m_model: float = 0.0  # Nm, motor torque believed to be acting now
-    t_cmd_prev: float = 0.0  # Nm, last command sent
-    t_c_prev: float | None = None  # Nm, the clutch torque input at the last step
-    t_c_rate: float = 0.0  # Nm/s, its filtered rate
-    locked_prev: bool = False
 
-    def reset(self, t_m_now: float) -> None:
-        """A new slip phase, bumpless from the motor torque asked for now."""
-        self.t_m_model = self.t_cmd_prev = t_m_now
-        self.t_c_prev, self.t_c_rate, self.locked_prev = None, 0.0, False
+@jit
+def observe(f: Any, c: Any, t_c: float, locked: bool, dt: float) -> None:
+    """The clutch torque's rate, low-passed; restarted when the clutch locks or slips."""
+    was_locked = f.locked_prev != 0.0
+    if c.enabled == 0.0 or math.isnan(f.t_c_prev) or locked != was_locked or dt <= 0.0:
+        f.t_c_rate = 0.0
+    else:
+        raw = (t_c - f.t_c_prev) / dt
+        f.t_c_rate += dt / (c.rate_filter + dt) * (raw - f.t_c_rate)
+    f.t_c_prev, f.locked_prev = t_c, 1.0 if locked else 0.0
 
-    def observe(self, t_c: float, locked: bool, dt: float) -> None:
-        """The clutch torque's rate, low-passed; restarted when the clutch locks or slips."""
-        if not self.params.enabled or self.t_c_prev is None or locked != self.locked_prev \
-                or dt <= 0.0:
-            self.t_c_rate = 0.0
-        else:
-            raw = (t_c - self.t_c_prev) / dt
-            self.t_c_rate += dt / (self.params.rate_filter + dt) * (raw - self.t_c_rate)
-        self.t_c_prev, self.locked_prev = t_c, locked
 
-    def motor_torque(self, tau: float) -> float:
-        """The motor torque ``tau`` seconds from now [Nm]."""
-        if not self.params.enabled:
-            return self.t_cmd_prev
-        lag = max(self.params.motor_lag, 1e-9)
-        return self.t_cmd_prev + (self.t_m_model - self.t_cmd_prev) * math.exp(-tau / lag)
+@jit
+def motor_torque(f: Any, c: Any, tau: float) -> float:
+    """The motor torque ``tau`` seconds from now [Nm]."""
+    if c.enabled == 0.0:
+        return f.t_cmd_prev
+    lag = max(c.motor_lag, 1e-9)
+    return f.t_cmd_prev + (f.t_m_model - f.t_cmd_prev) * math.exp(-tau / lag)
 
-    def clutch_torque(self, t_c: float, tau: float) -> float:
-        """The clutch torque ``tau`` seconds from now [Nm] (held when off)."""
-        return t_c + self.t_c_rate * tau
 
-    def commanded(self, u: float, dt: float) -> None:
-        """The command just sent: the believed motor torque moves on towards it."""
-        decay = math.exp(-dt / max(self.params.motor_lag, 1e-9))
-        self.t_m_model = self.t_cmd_prev + (self.t_m_model - self.t_cmd_prev) * decay
-        self.t_cmd_prev = u
+@jit
+def clutch_torque(f: Any, t_c: float, tau: float) -> float:
+    """The clutch torque ``tau`` seconds from now [Nm] (held when off: its rate stays 0)."""
+    return t_c + f.t_c_rate * tau
+
+
+@jit
+def commanded(f: Any, c: Any, u: float, dt: float) -> None:
+    """The command just sent: the believed motor torque moves on towards it."""
+    decay = math.exp(-dt / max(c.motor_lag, 1e-9))
+    f.t_m_model = f.t_cmd_prev + (f.t_m_model - f.t_cmd_prev) * decay
+    f.t_cmd_prev = u

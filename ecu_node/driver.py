@@ -9,10 +9,20 @@ it has little gain left at the mode (controllers.yaml gives the margins).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import Any
 
-from ecu_node.params import Nominal
-from ecu_node.pi import PI
+import numpy as np
+
+from ecu_node.params import Nominal, road_torque
+from ecu_node.pi import pi_step
+from hevhil.compiled import RecordView, f8, fields, jit, params_record, record
+
+TERMS = ("p", "i", "ff", "saturated", "intent")
+OPTIONAL = ("a_smooth", "demand")  # NaN until the first step
+# the filtered target acceleration [m/s^2], the demand after the pedal lag [Nm at the wheels],
+# the speed error's integral [m], the last step's terms
+STATE = np.dtype([*fields("a_smooth", "demand", "integral"), ("terms", f8, (len(TERMS),))])
 
 
 @dataclass(frozen=True)
@@ -24,34 +34,63 @@ class DriverParams:
     pedal_lag: float  # s, first-order lag from the driver's intent to the torque demand
 
 
-@dataclass
+@jit
+def driver_step(s: Any, p: Any, n: Any, v: float, v_target: float, a_target: float,
+                dt: float) -> float:
+    """The wheel torque demand [Nm], clamped, anti-windup (p: DriverParams, n: Nominal)."""
+    if np.isnan(s.a_smooth):
+        s.a_smooth = a_target
+    s.a_smooth += dt / (p.accel_filter + dt) * (a_target - s.a_smooth)
+    # Feedforward: the road load now plus the torque that accelerates the rigid driveline
+    # (vehicle, wheels and motor reflected to the wheel) along the cycle's slope.
+    ff = road_torque(n, v) + n.j_eq * n.ratio * s.a_smooth * n.ratio / n.r_w
+    t_max = (n.engine_t_max + n.motor_t_max) * n.ratio  # both machines flat out
+    t_min = -n.motor_t_max * n.ratio  # regenerative braking only
+    u, s.integral, p_term, i_term, saturated = pi_step(
+        p.kp, p.ki, t_min, t_max, p.integral_limit, s.integral, v_target - v, dt, ff)
+    if np.isnan(s.demand):
+        s.demand = u
+    s.demand += dt / (p.pedal_lag + dt) * (u - s.demand)
+    s.terms[0], s.terms[1], s.terms[2], s.terms[3], s.terms[4] = (p_term, i_term, ff,
+                                                                  saturated, u)
+    return s.demand
+
+
+@jit
+def _step(st: np.ndarray, pr: np.ndarray, nr: np.ndarray, v: float, v_target: float,
+          a_target: float, dt: float) -> float:
+    return driver_step(st[0], pr[0], nr[0], v, v_target, a_target, dt)
+
+
+def fresh() -> np.ndarray:
+    st = record(STATE)
+    for name in OPTIONAL:
+        st[0][name] = np.nan
+    return st
+
+
 class Driver:
-    """``step(v, v_target, a_target, dt) -> wheel torque demand [Nm]``, clamped, anti-windup."""
+    """``step(v, v_target, a_target, dt) -> wheel torque demand [Nm]``; ``st`` the state
+    record (the ECU's own, when it is the ECU's)."""
 
-    params: DriverParams
-    nominal: Nominal
-    pi: PI = field(init=False)
-    a_smooth: float | None = None  # m/s^2, filtered target acceleration
-    demand: float | None = None  # Nm at the wheels, after the pedal lag
-    terms: dict[str, float] = field(default_factory=dict)
+    def __init__(self, params: DriverParams, nominal: Nominal,
+                 st: np.ndarray | None = None) -> None:
+        self.params, self.nominal, self.pr = params, nominal, params_record(params)
+        self.st = fresh() if st is None else st
 
-    def __post_init__(self) -> None:
-        n, p = self.nominal, self.params
-        t_max = (n.engine_t_max + n.motor_t_max) * n.ratio  # both machines flat out
-        t_min = -n.motor_t_max * n.ratio  # regenerative braking only
-        self.pi = PI(p.kp, p.ki, t_min, t_max, p.integral_limit)
+    @property
+    def demand(self) -> float | None:
+        return RecordView(self.st[0], OPTIONAL).demand
+
+    @property
+    def pi(self) -> RecordView:
+        """The PI's integral (``.pi.integral``)."""
+        return RecordView(self.st[0], OPTIONAL)
+
+    @property
+    def terms(self) -> dict[str, float]:
+        return {name: float(v) for name, v in zip(TERMS, self.st[0]["terms"], strict=True)}
 
     def step(self, v: float, v_target: float, a_target: float, dt: float) -> float:
-        n = self.nominal
-        if self.a_smooth is None:
-            self.a_smooth = a_target
-        self.a_smooth += dt / (self.params.accel_filter + dt) * (a_target - self.a_smooth)
-        # Feedforward: the road load now plus the torque that accelerates the rigid driveline
-        # (vehicle, wheels and motor reflected to the wheel) along the cycle's slope.
-        ff = n.road_torque(v) + n.j_eq * n.ratio * self.a_smooth * n.ratio / n.r_w
-        u = self.pi.step(v_target - v, dt, ff)
-        if self.demand is None:
-            self.demand = u
-        self.demand += dt / (self.params.pedal_lag + dt) * (u - self.demand)
-        self.terms = {**self.pi.terms, "intent": u}
-        return self.demand
+        return _step(self.st, self.pr, self.nominal.record, float(v), float(v_target),
+                     float(a_target), float(dt))

@@ -24,34 +24,37 @@ driveline damper (``anti_jerk``, not in the paper) is off by default, and so is 
 compensation of the motor laws (:mod:`ecu_node.delay_compensation`, not in the paper, the same
 for cases II and III). The motor laws' clutch torque is Eq. 3 on the ECU's own clamp-force
 command (:mod:`ecu_node.clutch_torque`), not a measurement.
+
+The step itself is compiled (:mod:`ecu_node.control_step`, one kernel on the ECU's state and
+parameter records); this class builds the records from the configuration and the DBC's facts,
+converts the node's dicts at the boundary, and gives the laws' state by name (``ecu.smc``,
+``ecu.fuzzy``, ``ecu.modes``: the laws' own classes on the ECU's records).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from ecu_node import control_step as kernel
 from ecu_node.anti_jerk import ActiveDamper
-from ecu_node.calibration import calibrate, idle_governor
+from ecu_node.calibration import calibrate
 from ecu_node.clutch_torque import ClutchTorqueEstimate
+from ecu_node.control_step import COMMAND, ENGINE_LAWS, MOTOR_LAWS
 from ecu_node.drive_cycle import DriveCycle
 from ecu_node.driver import Driver
 from ecu_node.ems import Ems
-from ecu_node.engagement import ramp_force, toward_full_clamp
 from ecu_node.fuzzy_pi import FuzzyPI
 from ecu_node.gp_smc import GpSlidingModeController
-from ecu_node.mode_manager import Mode, ModeInputs, ModeManager
-from ecu_node.params import KMH, RPM, nominal_from_config
+from ecu_node.mode_manager import Mode, ModeManager
+from ecu_node.params import RPM, nominal_from_config
 from ecu_node.protocol import EcuProtocol
-from ecu_node.smc import MotorInputs, SlidingModeController, torque_limit
+from ecu_node.smc import SlidingModeController
 from hevhil.config import Config
 from hevhil.errors import ConfigError
-from hevhil.protocol.tables import ClutchState
 
 REQUIRED = ("EngineSpeed", "MotorSpeed", "VehicleSpeed", "ClutchState", "ClutchTorque")
-MOTOR_LAWS = ("ems", "smc", "gp_smc")
-ENGINE_LAWS = ("ems", "fuzzy_pi")
+__all__ = ["COMMAND", "ENGINE_LAWS", "MOTOR_LAWS", "TABLE_4", "CaseSpec", "Ecu"]
 
 
 @dataclass(frozen=True)
@@ -64,28 +67,6 @@ class CaseSpec:
 
 TABLE_4 = {"I": CaseSpec("ems", "ems"), "II": CaseSpec("smc", "ems"),
            "III": CaseSpec("gp_smc", "fuzzy_pi")}
-
-
-@dataclass(slots=True)
-class Meas:
-    """One step's measurements in SI."""
-
-    w_e: float  # rad/s
-    w_m: float  # rad/s
-    v: float  # m/s
-    clutch_state: int
-    t_c: float  # Nm, positive from engine to driven plate
-
-
-@dataclass(slots=True)
-class Cmd:
-    """One step's actuator requests in SI (engine: indicated, friction included)."""
-
-    engine: float = 0.0
-    motor: float = 0.0
-    force: float = 0.0
-    starter: bool = False
-    ignition: bool = False
 
 
 class Ecu:
@@ -111,66 +92,69 @@ class Ecu:
         self.nominal = n = nominal_from_config(config.vehicle, scenario)
         self.cal = cal = calibrate(n, scenario, config.controllers)
         self.cycle = DriveCycle(scenario.drive_cycle)
-        self.modes = ModeManager(cal.mode)
-        self.driver = Driver(cal.driver, n)
-        self.ems = Ems(cal.ems)
-        self.idle = idle_governor(cal)
-        self.smc = SlidingModeController(cal.smc)
-        self.gp_smc = GpSlidingModeController(cal.gp_smc)
-        self.fuzzy = FuzzyPI(cal.fuzzy)
-        self.damper = ActiveDamper(cal.anti_jerk.gain_nm_s_per_rad, cal.anti_jerk.filter_s)
-        self.clutch = ClutchTorqueEstimate(cal.clutch_model)
-        self.t_c = 0.0  # Nm, the clutch torque the motor laws take (Eq. 3; DBC sign)
-        self.mode = Mode.EV
-        self._t_prev: float | None = None
-        self._cmd = Cmd()
-        self._slip_t0 = 0.0  # s, when the slip began (t = 0 of Eq. 12)
-        self._engine_net = 0.0  # Nm, last net engine torque asked for
-        self._engine_model = 0.0  # Nm, the net engine torque believed to act (through its lag)
-        self._w_e_target = 0.0
-        self._s = 0.0
-        self._valid = True
+        self.params = kernel.params_record(
+            {"mode": cal.mode, "driver": cal.driver, "ems": cal.ems, "clutch": cal.clutch,
+             "clutch_model": cal.clutch_model, "smc": cal.smc, "gp_smc": cal.gp_smc,
+             "fuzzy": cal.fuzzy}, n.record, self._top(protocol))
+        self.st = kernel.fresh_state()
+        st = self.st
+        self.modes = ModeManager(cal.mode, st["modes"])
+        self.driver = Driver(cal.driver, n, st["driver"])
+        self.ems = Ems(cal.ems, st["ems"])
+        self.smc = SlidingModeController(cal.smc, st["smc"])
+        self.gp_smc = GpSlidingModeController(cal.gp_smc, st["gp_smc"])
+        self.fuzzy = FuzzyPI(cal.fuzzy, st["fuzzy"])
+        self.damper = ActiveDamper(cal.anti_jerk.gain_nm_s_per_rad, cal.anti_jerk.filter_s,
+                                   st["damper"])
+        self.clutch = ClutchTorqueEstimate(cal.clutch_model, st=st["clutch"])
+
+    def _top(self, protocol: EcuProtocol) -> dict[str, float]:
+        cal, spec = self.cal, self.spec
+        idle, damper = cal.idle, cal.anti_jerk
+        ranges = {side: protocol.ranges[signal] for side, signal in
+                  (("engine", "EngineTorqueReq"), ("motor", "MotorTorqueReq"),
+                   ("force", "ClutchForceReq"))}
+        return {"idle_kp": idle.kp, "idle_ki": idle.ki, "idle_limit": idle.integral_limit_rad,
+                "idle_max": idle.torque_max_nm, "damper_gain": damper.gain_nm_s_per_rad,
+                "damper_filter": damper.filter_s,
+                "source": kernel.SOURCES.index(cal.clutch_torque_source),
+                "motor_law": MOTOR_LAWS.index(spec.motor),
+                "engine_law": ENGINE_LAWS.index(spec.engine),
+                "period": protocol.control_period_s,
+                **{f"{side}_{end}": bound[i] for side, bound in ranges.items()
+                   for i, end in enumerate(("lo", "hi"))}}
 
     # -- the step -------------------------------------------------------------------------
     def step(self, measurements: Mapping[str, float], t: float) -> dict[str, float]:
-        prev, self._t_prev = self._t_prev, t
-        dt = self.protocol.control_period_s if prev is None or t <= prev else t - prev
-        self.clutch.advance(self._cmd.force, dt)  # the force asked for over the last step
-        m = self._read(measurements)
-        self._valid = m is not None
-        inputs = (ModeInputs(0.0, 0.0, 0, plant_valid=False) if m is None else
-                  ModeInputs(m.v / KMH, m.w_e / RPM, m.clutch_state))
-        mode = self.modes.step(inputs, t)
-        if m is None:
-            self._cmd, self.mode, self._w_e_target = Cmd(), mode, 0.0
-            return self._to_dbc(self._cmd, mode)
-        if mode != self.mode:
-            self._enter(mode, m, t)
-        self.mode = mode
-        v_ref, a_ref = self.cycle.target(t)
-        demand = self.driver.step(m.v, v_ref, a_ref, dt) / self.nominal.ratio  # at the motor
-        self._track_engine(dt)
-        self.t_c = self._clutch_torque(m)
-        cmd = self._command(mode, m, t, dt, demand, v_ref, a_ref)
-        n = self.nominal
-        motor = cmd.motor
-        if self.damper.gain > 0.0:  # the optional active damper (not the paper's)
-            motor += self.damper.step(m.w_m, m.v / n.r_w * n.ratio, dt)
-        limit = torque_limit(n.motor_t_max, n.motor_p_max, m.w_m)
-        cmd.motor = min(max(motor, -limit), limit)
-        self._cmd = cmd
-        return self._to_dbc(self._cmd, mode)
+        try:
+            w_e, w_m, v, state, t_c = (float(measurements[k]) for k in REQUIRED)
+            meas = (1.0, w_e, w_m, v, state, t_c)
+        except (KeyError, TypeError, ValueError):
+            meas = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        out = kernel.control_step(self.st, self.params, self.cycle.table, meas, float(t))
+        return dict(zip(COMMAND, out, strict=True))
+
+    @property
+    def mode(self) -> Mode:
+        return Mode(int(self.st[0]["mode"]))
+
+    @property
+    def t_c(self) -> float:
+        """Nm, the clutch torque the motor laws took at the last step (Eq. 3; DBC sign)."""
+        return float(self.st[0]["t_c"])
 
     def status(self) -> dict[str, float]:
-        """ECU_Status signals (DBC units)."""
+        """ECU_Status signals (DBC units): the active motor law's sliding variable while the
+        clutch slips or the lock blends, the engine speed target."""
+        s = self.st[0]
         coordinated = self.spec.motor != "ems" and self.mode in (Mode.CLUTCH_SLIP,
                                                                  Mode.CLUTCH_LOCK)
         clamp = self.protocol.clamp
         return {
             "Case": float(self.protocol.case_codes[self.case]),
-            "PlantDataInvalid": float(not self._valid),
-            "SlidingVariable": clamp("SlidingVariable", self._s if coordinated else 0.0),
-            "EngineSpeedTarget": clamp("EngineSpeedTarget", self._w_e_target / RPM),
+            "PlantDataInvalid": float(not s["valid"]),
+            "SlidingVariable": clamp("SlidingVariable", float(s["s"]) if coordinated else 0.0),
+            "EngineSpeedTarget": clamp("EngineSpeedTarget", float(s["w_e_target"]) / RPM),
         }
 
     def resync(self, mode: Mode, t: float) -> None:
@@ -182,143 +166,9 @@ class Ecu:
         if mode not in (Mode.EV, Mode.HYBRID):
             raise ValueError(f"resync: expected EV or HYBRID, got {Mode(mode).name}")
         self.modes.force(mode, t)
-        self.mode = Mode(mode)
-        self._cmd = Cmd(force=self.cal.clutch.max_force if mode == Mode.HYBRID else 0.0)
-        self.clutch.force = self._cmd.force
-
-    # -- per mode -------------------------------------------------------------------------
-    def _command(self, mode: Mode, m: Meas, t: float, dt: float, demand: float,
-                 v_ref: float, a_ref: float) -> Cmd:
-        if mode == Mode.SAFE:  # torques to zero, clutch open
-            return Cmd()
-        if mode == Mode.EV:
-            self._w_e_target = 0.0
-            return Cmd(motor=self.ems.ev(demand, m.w_m).motor)
-        if mode in (Mode.ENGINE_START, Mode.SPEED_SYNC):
-            # The starter drags the engine to idle and it fires; the clutch stays open until
-            # the engine runs at idle (the paper: "The starting motor will start the engine
-            # at idle speed, and then the clutch is locked").
-            return Cmd(engine=self._idle_torque(m, dt), motor=self.ems.ev(demand, m.w_m).motor,
-                       starter=mode == Mode.ENGINE_START, ignition=True)
-        if mode == Mode.CLUTCH_SLIP:
-            return self._slip(m, t, dt, demand, v_ref, a_ref)
-        if mode == Mode.CLUTCH_LOCK:
-            return self._lock_blend(m, t, dt, demand, v_ref, a_ref)
-        return self._hybrid(m, dt, demand)
-
-    def _idle_torque(self, m: Meas, dt: float) -> float:
-        self._w_e_target = self.cal.mode.idle_rpm * RPM
-        return self._engine_request(self.idle.step(self._w_e_target - m.w_e, dt), m)
-
-    def _engine_request(self, net: float, m: Meas) -> float:
-        """Net (brake) torque to the plant's indicated request: add the nominal friction."""
-        self._engine_net = net
-        return net + self.nominal.engine_friction(m.w_e)
-
-    def _track_engine(self, dt: float) -> None:
-        """The engine torque believed to act: the request through the nominal lag."""
-        decay = math.exp(-dt / max(self.nominal.engine_lag, 1e-9))
-        self._engine_model = self._engine_net + (self._engine_model - self._engine_net) * decay
-
-    def _slip(self, m: Meas, t: float, dt: float, demand: float, v_ref: float,
-              a_ref: float) -> Cmd:
-        force = ramp_force(self.cal.clutch, self.modes.time_in_mode(t))
-        split = self.ems.hybrid(demand, m.w_m, dt, self._engine_model)
-        if self.spec.engine == "fuzzy_pi":
-            self._w_e_target = m.w_m  # "synchronize with the driven plate speed"
-            engine = self._engine_request(self.fuzzy.step(self._w_e_target, m.w_e, dt), m)
-        else:
-            self._w_e_target = 0.0
-            engine = self._engine_request(split.engine, m)
-        if self.spec.motor == "ems":
-            motor = split.motor
-        else:
-            motor = self._motor_law(m, t, v_ref, a_ref, dt)
-        return Cmd(engine=engine, motor=motor, force=force, ignition=True)
-
-    def _lock_blend(self, m: Meas, t: float, dt: float, demand: float, v_ref: float,
-                    a_ref: float) -> Cmd:
-        """Locked: the EMS takes the engine (rate-limited from where it is) and the motor law
-        hands over to the EMS's split over ``lock_blend_s``."""
-        blend = min(self.modes.time_in_mode(t) / max(self.cal.mode.lock_blend, 1e-9), 1.0)
-        target = self._hybrid(m, dt, demand)
-        if self.spec.motor == "ems":
-            return target
-        law = self._motor_law(m, t, v_ref, a_ref, dt)
-        target.motor = (1.0 - blend) * law + blend * target.motor
-        return target
-
-    def _hybrid(self, m: Meas, dt: float, demand: float) -> Cmd:
-        self._w_e_target = 0.0
-        split = self.ems.hybrid(demand, m.w_m, dt, self._engine_model)
-        force = toward_full_clamp(self.cal.clutch, self._cmd.force, dt)
-        return Cmd(engine=self._engine_request(split.engine, m), motor=split.motor,
-                   force=force, ignition=True)
-
-    # -- the motor laws -------------------------------------------------------------------
-    def _clutch_torque(self, m: Meas) -> float:
-        """Eq. 3's T_c as the ECU knows it (:mod:`ecu_node.clutch_torque`).
-
-        Locked, the clutch passes the driving plate's input torque (Eq. 3, T_i): the engine's
-        net torque, as the ECU's model of it (the request through the engine's lag), whichever
-        the source; a measured clutch torque then moves with the motor torque at once
-        (cancelling it would close a fast loop through the clutch). Slipping, Eq. 3 on the
-        ECU's own clamp-force command (``estimate``, the default) or the bus's ClutchTorque
-        (``measured``).
-        """
-        if self.cal.clutch_torque_source == "measured" and m.clutch_state != ClutchState.LOCKED:
-            return m.t_c
-        return self.clutch.torque(m.clutch_state, m.w_e, m.w_m, self._engine_model)
-
-    def _motor_law(self, m: Meas, t: float, v_ref: float, a_ref: float, dt: float) -> float:
-        """Case II/III motor torque on the surface of Eq. 12 (t from the slip's start)."""
-        n = self.nominal
-        locked = m.clutch_state == ClutchState.LOCKED
-        inputs = MotorInputs(x=m.w_m, x_d=v_ref / n.r_w * n.ratio,
-                             x_d_rate=a_ref / n.r_w * n.ratio, t=t - self._slip_t0,
-                             t_c=self.t_c, w_w=m.v / n.r_w,
-                             t_load=n.road_torque(m.v), locked=locked)
-        if self.spec.motor == "gp_smc":
-            u = self.gp_smc.step(inputs, dt)
-            self._s = self.gp_smc.s
-        else:
-            u = self.smc.step(inputs, dt)
-            self._s = self.smc.s
-        return u
-
-    # -- transitions and the DBC boundary -------------------------------------------------
-    def _enter(self, mode: Mode, m: Meas, t: float) -> None:
-        n = self.nominal
-        if mode == Mode.ENGINE_START:
-            self.idle.reset()
-        if mode == Mode.CLUTCH_SLIP:
-            self._slip_t0 = t
-            v_ref, a_ref = self.cycle.target(t)
-            x_d, x_d_rate = v_ref / n.r_w * n.ratio, a_ref / n.r_w * n.ratio
-            self.smc.reset(m.w_m, x_d, self._cmd.motor)
-            self.gp_smc.reset(m.w_m, x_d, x_d_rate, self._cmd.motor)
-            self.fuzzy.reset()
-            self.ems.start_hybrid(self._engine_net)  # from the idle governor's torque
-        if mode == Mode.CLUTCH_LOCK and self.spec.engine == "fuzzy_pi":
-            self.ems.start_hybrid(self._engine_net)  # from the fuzzy PI's last torque
-
-    @staticmethod
-    def _read(meas: Mapping[str, float]) -> Meas | None:
-        try:
-            values = [float(meas[k]) for k in REQUIRED]
-        except (KeyError, TypeError, ValueError):
-            return None
-        if not all(math.isfinite(v) for v in values):
-            return None
-        w_e, w_m, v_kmh, state, t_c = values
-        return Meas(w_e=w_e * RPM, w_m=w_m * RPM, v=v_kmh * KMH, clutch_state=int(state),
-                    t_c=t_c)
-
-    def _to_dbc(self, cmd: Cmd, mode: Mode) -> dict[str, float]:
-        raw = {"EngineTorqueReq": cmd.engine if cmd.ignition else 0.0,
-               "MotorTorqueReq": cmd.motor, "ClutchForceReq": cmd.force}
-        out = {k: self.protocol.clamp(k, v) for k, v in raw.items()}
-        out["StarterReq"] = float(cmd.starter)
-        out["IgnitionReq"] = float(cmd.ignition)
-        out["DriveMode"] = float(int(mode))
-        return out
+        s = self.st[0]
+        s["mode"] = int(mode)
+        for name in ("engine", "motor", "starter", "ignition"):
+            s[name] = 0.0
+        s["force"] = self.cal.clutch.max_force if mode == Mode.HYBRID else 0.0
+        self.clutch.force = float(s["force"])

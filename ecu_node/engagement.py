@@ -1,12 +1,16 @@
 """The clutch's clamp-force schedule: one fixed ramp from the kiss point, the same in every case.
 
 The paper's Table 4 names no clutch control; its cases differ in how the motor and the engine
-are driven, so the clutch force is a pure function of the time since the slip began.
+are driven, so the clutch force is a pure function of the time since the slip began. The two
+functions are compiled kernels on the schedule's record (or the dataclass's fields).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
+
+from hevhil.compiled import jit
 
 
 @dataclass(frozen=True)
@@ -17,12 +21,13 @@ class ClutchSchedule:
     max_force: float  # N, full clamp
 
 
-def ramp_force(s: ClutchSchedule, t_slip: float) -> float:
+@jit
+def ramp_force(s: Any, t_slip: float) -> float:
     """Fixed ramp from the kiss point, ``t_slip`` seconds into the slip [N]."""
     return min(s.kiss_force + s.ramp_rate * max(t_slip, 0.0), s.max_force)
 
 
-def toward_full_clamp(s: ClutchSchedule, force: float, dt: float) -> float:
+@jit
+def toward_full_clamp(s: Any, force: float, dt: float) -> float:
     """One step of the lock ramp from ``force`` to the full clamp [N]."""
     return min(force + s.lock_rate * dt, s.max_force)
-

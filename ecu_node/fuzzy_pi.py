@@ -27,13 +27,20 @@ not give them numerically):
   engine speed arrives in 0.25 r/min steps every 2 ms (one step alone is 13 rad/s^2);
 * the integral is clamped and frozen while the torque saturates (the paper names integral
   saturation as what the adaptation should avoid, but gives no limit of its own).
+
+The inference and the step are compiled kernels on records (`hevhil.compiled`), as the other
+laws are.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import Any
 
-from ecu_node.pi import PI
+import numpy as np
+
+from ecu_node.pi import pi_step
+from hevhil.compiled import RecordView, f8, fields, jit, params_record, record
 
 INPUT_SETS = ("NB", "NM", "NS", "ZO", "PS", "PM", "PB")
 OUTPUT_SETS = ("NB", "NS", "ZO", "PS", "PB")
@@ -69,30 +76,50 @@ def rule_table(rows: tuple[str, ...]) -> dict[tuple[str, str], str]:
 
 RULES_KP = rule_table(TABLE_2_KP)
 RULES_KI = rule_table(TABLE_3_KI)
-_PEAKS_KP = tuple(tuple(OUTPUT_PEAK[RULES_KP[e, de]] for de in INPUT_SETS) for e in INPUT_SETS)
-_PEAKS_KI = tuple(tuple(OUTPUT_PEAK[RULES_KI[e, de]] for de in INPUT_SETS) for e in INPUT_SETS)
+# the output peaks per (e, e-dot) cell, as the compiled inference reads them
+_PEAKS_KP = np.array([[OUTPUT_PEAK[RULES_KP[e, de]] for de in INPUT_SETS] for e in INPUT_SETS])
+_PEAKS_KI = np.array([[OUTPUT_PEAK[RULES_KI[e, de]] for de in INPUT_SETS] for e in INPUT_SETS])
+TERMS = ("p", "i", "ff", "saturated", "kp", "ki", "kp_norm", "ki_norm", "e", "de")
+# the integral of Eq. 20, the last error (NaN: none yet), the filtered error rate [rad/s^2],
+# the last step's terms and whether there was one
+STATE = np.dtype([*fields("integral", "e_prev", "de"), ("terms", f8, (len(TERMS),)),
+                  ("stepped", f8)])
 
 
-def memberships(x: float) -> list[tuple[int, float]]:
-    """Non-zero memberships ``(set index, degree)`` of a normalised input (at most two)."""
+@jit
+def _memberships(x: float) -> tuple[int, float, int, float, int]:
+    """(set, degree, next set, degree, how many of the two are non-zero) of a normalised
+    input: seven triangles, shoulders at the ends."""
     x = min(max(x, -UNIVERSE), UNIVERSE)
     pos = x + UNIVERSE
     i = min(int(pos), len(INPUT_SETS) - 2)
     frac = pos - i
-    out = [(i, 1.0 - frac)] if frac < 1.0 else []
+    if frac >= 1.0:
+        return i + 1, frac, i + 1, frac, 1
     if frac > 0.0:
-        out.append((i + 1, frac))
-    return out
+        return i, 1.0 - frac, i + 1, frac, 2
+    return i, 1.0 - frac, i, 1.0 - frac, 1
 
 
+def memberships(x: float) -> list[tuple[int, float]]:
+    """Non-zero memberships ``(set index, degree)`` of a normalised input (at most two)."""
+    i, a, j, b, n = _memberships(float(x))
+    return [(i, a), (j, b)][:n]
+
+
+@jit
 def infer(e_n: float, de_n: float) -> tuple[float, float]:
     """``(K'_p, K'_i)`` in [0, 1] for normalised inputs: Eq. 24, product weights, height."""
     num_p = num_i = den = 0.0
-    for i, mu_e in memberships(e_n):
-        for j, mu_de in memberships(de_n):
+    ie0, me0, ie1, me1, ne = _memberships(e_n)
+    id0, md0, id1, md1, nd = _memberships(de_n)
+    for a in range(ne):
+        i, mu_e = (ie0, me0) if a == 0 else (ie1, me1)
+        for b in range(nd):
+            j, mu_de = (id0, md0) if b == 0 else (id1, md1)
             w = mu_e * mu_de  # the product of Eq. 24
-            num_p += w * _PEAKS_KP[i][j]
-            num_i += w * _PEAKS_KI[i][j]
+            num_p += w * _PEAKS_KP[i, j]
+            num_i += w * _PEAKS_KI[i, j]
             den += w
     return num_p / den, num_i / den
 
@@ -111,42 +138,81 @@ class FuzzyPiParams:
     integral_limit: float  # rad, bound on the error integral
 
 
-def gains(p: FuzzyPiParams, e: float, de: float) -> tuple[float, float, float, float]:
-    """``(K_p, K_i, K'_p, K'_i)`` for speed error ``e`` [rad/s] and its rate ``de``."""
+@jit
+def gains(p: Any, e: float, de: float) -> tuple[float, float, float, float]:
+    """``(K_p, K_i, K'_p, K'_i)`` for speed error ``e`` [rad/s] and its rate ``de`` (p: the
+    FuzzyPiParams record)."""
     kp_n, ki_n = infer(UNIVERSE * e / p.e_full, UNIVERSE * de / p.de_full)
     return (p.kp_min + kp_n * (p.kp_max - p.kp_min), p.ki_min + ki_n * (p.ki_max - p.ki_min),
             kp_n, ki_n)
 
 
-@dataclass
+@jit
+def fuzzy_step(s: Any, p: Any, w_target: float, w: float, dt: float) -> float:
+    """The engine brake torque [Nm] that brings ``w`` to ``w_target``: Eq. 20-24."""
+    e = w_target - w  # Eq. 21
+    if not np.isnan(s.e_prev) and dt > 0.0:
+        raw = (e - s.e_prev) / dt
+        s.de += dt / (p.de_filter + dt) * (raw - s.de)
+    s.e_prev = e
+    kp, ki, kp_n, ki_n = gains(p, e, s.de)
+    u, s.integral, p_term, i_term, saturated = pi_step(
+        kp, ki, p.u_min, p.u_max, p.integral_limit, s.integral, e, dt, 0.0)  # Eq. 20
+    t = s.terms
+    t[0], t[1], t[2], t[3], t[4] = p_term, i_term, 0.0, saturated, kp
+    t[5], t[6], t[7], t[8], t[9] = ki, kp_n, ki_n, e, s.de
+    s.stepped = 1.0
+    return u
+
+
+@jit
+def fuzzy_reset(s: Any) -> None:
+    """A new synchronisation: empty integral, no error history."""
+    s.integral, s.e_prev, s.de = 0.0, np.nan, 0.0
+
+
+@jit
+def _step(st: np.ndarray, pr: np.ndarray, w_target: float, w: float, dt: float) -> float:
+    return fuzzy_step(st[0], pr[0], w_target, w, dt)
+
+
+@jit
+def _reset(st: np.ndarray) -> None:
+    fuzzy_reset(st[0])
+
+
+def fresh() -> np.ndarray:
+    st = record(STATE)
+    st[0]["e_prev"] = np.nan
+    return st
+
+
 class FuzzyPI:
-    """``step(w_target, w, dt) -> engine brake torque [Nm]``; ``.terms`` for telemetry."""
+    """``step(w_target, w, dt) -> engine brake torque [Nm]``; ``.terms`` for telemetry; ``st``
+    the state record (the ECU's own, when it is the ECU's)."""
 
-    params: FuzzyPiParams
-    pi: PI = field(init=False)
-    e_prev: float | None = None
-    de: float = 0.0  # rad/s^2, filtered error rate
-    terms: dict[str, float] = field(default_factory=dict)
+    def __init__(self, params: FuzzyPiParams, st: np.ndarray | None = None) -> None:
+        self.params, self.pr = params, params_record(params)
+        self.st = fresh() if st is None else st
 
-    def __post_init__(self) -> None:
-        p = self.params
-        self.pi = PI(p.kp_min, p.ki_min, p.u_min, p.u_max, p.integral_limit)
+    @property
+    def pi(self) -> RecordView:
+        """The PI's integral (``.pi.integral``)."""
+        return RecordView(self.st[0], ("e_prev",))
+
+    @property
+    def de(self) -> float:
+        return float(self.st[0]["de"])
+
+    @property
+    def terms(self) -> dict[str, float]:
+        rec = self.st[0]
+        if not rec["stepped"]:
+            return {}
+        return {name: float(v) for name, v in zip(TERMS, rec["terms"], strict=True)}
 
     def step(self, w_target: float, w: float, dt: float) -> float:
-        p = self.params
-        e = w_target - w  # Eq. 21
-        if self.e_prev is not None and dt > 0.0:
-            raw = (e - self.e_prev) / dt
-            self.de += dt / (p.de_filter + dt) * (raw - self.de)
-        self.e_prev = e
-        self.pi.kp, self.pi.ki, kp_n, ki_n = gains(p, e, self.de)
-        u = self.pi.step(e, dt)  # Eq. 20
-        self.terms = {**self.pi.terms, "kp": self.pi.kp, "ki": self.pi.ki, "kp_norm": kp_n,
-                      "ki_norm": ki_n, "e": e, "de": self.de}
-        return u
+        return _step(self.st, self.pr, float(w_target), float(w), float(dt))
 
     def reset(self) -> None:
-        """A new synchronisation: empty integral, no error history."""
-        self.pi.reset()
-        self.e_prev = None
-        self.de = 0.0
+        _reset(self.st)

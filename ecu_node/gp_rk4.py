@@ -36,9 +36,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from hevhil.compiled import jit
 
 FloatArray = NDArray[np.float64]
 Field = Callable[[FloatArray, float], FloatArray]  # f(x, t) -> dx/dt
@@ -137,6 +140,7 @@ def gp_rk4_integrate(x: FloatArray, f: Field, t0: float, t1: float,
     return x, x0
 
 
+@jit
 def _cay(z: float) -> float:
     """The Cayley map of so(1, 1) acting on its cone ray: ``(1 + z/2) / (1 - z/2)``.
 
@@ -144,33 +148,42 @@ def _cay(z: float) -> float:
     cone's two halves, the state changing sign): the step is too large.
     """
     if abs(z) >= 2.0:
-        raise ValueError(f"gp_rk4_scalar: step too large (Cayley argument |{z:g}| >= 2)")
+        raise ValueError("gp_rk4_scalar: step too large (Cayley argument |z| >= 2)")
     return (1.0 + 0.5 * z) / (1.0 - 0.5 * z)
 
 
-def gp_rk4_scalar(x: float, zeta: Callable[[float, float], float], t: float,
-                  h: float) -> tuple[float, tuple[float, float, float]]:
-    """:func:`gp_rk4_step` for a scalar state in closed form: ``(x_{k+1}, lambda_k)``.
+def gp_rk4_scalar_of(zeta: Callable[[float, float, Any], float]
+                     ) -> Callable[[float, Any, float, float], tuple[float, tuple[float, ...]]]:
+    """:func:`gp_rk4_step` for a scalar state in closed form, compiled with the slope
+    ``zeta(x, t, ctx)`` bound in (a function passed as an argument would keep the compiled
+    code off the disk cache): ``scheme(x, ctx, t, h) -> (x_{k+1}, lambda_k)``.
 
     On the cone ray of ``x`` every element of so(1, 1) acts as a number, so the scheme is
     arithmetic: ``g_i = zeta_i / x_i``, stage points ``x_k cay(z_i)``, the slopes corrected by
-    ``dcay^-1``, ``(1 - z_i^2 / 4)``. This is what the ECU runs every 2 ms (the general path
-    costs about 90 us there); a test holds the two to rounding. ``lambda_k`` are Eq. 19's
-    regulation coefficients of this step.
+    ``dcay^-1``, ``(1 - z_i^2 / 4)``. This is what the ECU runs every 2 ms (compiled; the
+    general path costs about 90 us there); a test holds the two to rounding. ``lambda_k`` are
+    Eq. 19's regulation coefficients of this step.
     """
-    if x == 0.0:
-        raise ValueError("gp_rk4_scalar: x must be non-zero (the cone's vertex)")
-    tau = 0.5 * h
-    zeta1 = zeta(x, t)
-    slope = zeta1 / x  # g_1 (dcay^-1 at 0 is the identity)
-    total = slope
-    lambdas = []
-    prev_zeta = zeta1
-    for coeff, weight in ((tau, 2.0), (tau, 2.0), (h, 1.0)):
-        z = coeff * slope
-        point = x * _cay(z)
-        lambdas.append((point - x) / prev_zeta if prev_zeta != 0.0 else coeff)
-        prev_zeta = zeta(point, t + coeff)
-        slope = prev_zeta / point * (1.0 - 0.25 * z * z)
-        total += weight * slope
-    return x * _cay(h / 6.0 * total), (lambdas[0], lambdas[1], lambdas[2])
+
+    @jit
+    def gp_rk4_scalar(x: float, ctx: Any, t: float, h: float
+                      ) -> tuple[float, tuple[float, float, float]]:
+        if x == 0.0:
+            raise ValueError("gp_rk4_scalar: x must be non-zero (the cone's vertex)")
+        tau = 0.5 * h
+        zeta1 = zeta(x, t, ctx)
+        slope = zeta1 / x  # g_1 (dcay^-1 at 0 is the identity)
+        total = slope
+        lambdas = [0.0, 0.0, 0.0]
+        prev_zeta = zeta1
+        for i in range(3):  # Eq. 17's tau, tau, h with RK4's weights 2, 2, 1
+            coeff, weight = (h, 1.0) if i == 2 else (tau, 2.0)
+            z = coeff * slope
+            point = x * _cay(z)
+            lambdas[i] = (point - x) / prev_zeta if prev_zeta != 0.0 else coeff
+            prev_zeta = zeta(point, t + coeff, ctx)
+            slope = prev_zeta / point * (1.0 - 0.25 * z * z)
+            total += weight * slope
+        return x * _cay(h / 6.0 * total), (lambdas[0], lambdas[1], lambdas[2])
+
+    return gp_rk4_scalar

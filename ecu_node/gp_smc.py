@@ -42,18 +42,40 @@ by default, for case II's SMC alike) the solution spans the time a torque asked 
 act (a control period plus the motor's lag) under the motor torque in flight through its lag
 and the clutch torque along its trend. What it gains is its own, not the scheme's (a classical
 RK4 for the GP-RK4 changes no figure in nine digits); the README measures each part.
+
+Compiled kernels on records, as :mod:`ecu_node.smc`'s.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
+from typing import Any
 
-from ecu_node.delay_compensation import InFlight
-from ecu_node.gp_rk4 import gp_rk4_scalar
-from ecu_node.smc import MotorInputs, SmcParams, Surface, rk4, sliding_law, torque_limit
+import numpy as np
+
+from ecu_node import delay_compensation as flight
+from ecu_node.delay_compensation import FLIGHT
+from ecu_node.gp_rk4 import gp_rk4_scalar_of
+from ecu_node.smc import (
+    LAW_TERMS,
+    MotorInputs,
+    MotorLaw,
+    SmcParams,
+    motor_inputs,
+    rk4_of,
+    sliding_law,
+    surface_s,
+    torque_limit,
+)
+from hevhil.compiled import f8, fields, jit
 
 SCHEMES = ("group_preserving", "classical_rk4")
+CLASSICAL = float(SCHEMES.index("classical_rk4"))
+TERMS = (*LAW_TERMS, "s_ahead", "x_pred", "theta_s", "saturated")
+# M0; S at the measured state; the observed shaft twist [rad] and its rate at the last step
+# (NaN: none yet) [rad/s]; the solution x(t + h); what is in flight; the last step's terms
+STATE = np.dtype([*fields("m0", "s", "theta_s", "twist_rate_prev", "x_pred"),
+                  ("flight", FLIGHT), ("terms", f8, (len(TERMS),)), ("stepped", f8)])
 
 
 @dataclass(frozen=True)
@@ -62,7 +84,7 @@ class GpSmcParams:
     k_s: float  # Nm/rad, shaft stiffness (at the wheels)
     b_s: float  # Nm s/rad, shaft damping (at the wheels)
     step: float  # s, the step h of Eq. 17-19 (0: the law at the measured state)
-    scheme: str = "group_preserving"  # or "classical_rk4" (one of SCHEMES)
+    scheme: str = field(default="group_preserving", metadata={"choices": SCHEMES})
 
     @property
     def horizon(self) -> float:
@@ -71,73 +93,114 @@ class GpSmcParams:
         return comp.horizon if comp.enabled else self.step
 
 
-@dataclass
-class GpSlidingModeController:
+@jit
+def horizon(p: Any) -> float:
+    comp = p.smc.compensation
+    return comp.horizon if comp.enabled != 0.0 else p.step
+
+
+@jit
+def shaft_torque(p: Any, theta_s: float, x: float, w_w: float) -> float:
+    """Eq. 16's ``k_s theta_s + b_s (x / (i_0 i_g) - w_w)`` [Nm at the wheels]."""
+    return p.k_s * theta_s + p.b_s * (x / p.smc.ratio - w_w)
+
+
+@jit
+def zeta(x: float, tau: float, ctx: Any) -> float:
+    """Eq. 18's slope ``zeta(x, tau)`` over the step (tau from now), DBC sign of T_c; the
+    twist along its rate from the observed one."""
+    f, p, m, theta0, theta_rate = ctx
+    smc = p.smc
+    j = smc.j_m + (smc.j_e if m.locked else 0.0)
+    shaft = shaft_torque(p, theta0 + theta_rate * tau, x, m.w_w)
+    return (flight.motor_torque(f, smc.compensation, tau) - smc.b_m * x
+            + flight.clutch_torque(f, m.t_c, tau) - shaft / smc.ratio) / j
+
+
+group_preserving = gp_rk4_scalar_of(zeta)
+classical = rk4_of(zeta)
+
+
+@jit
+def gp_reset(s: Any, p: Any, x0: float, x_d0: float, x_d_rate0: float, t_m_now: float) -> None:
+    """A new slip phase: M0, the shaft twist that carries the motor torque, bumpless."""
+    smc = p.smc
+    s.m0 = smc.surface.k * (x0 - x_d0)
+    s.theta_s = smc.ratio * (t_m_now - smc.j_m * x_d_rate0) / p.k_s
+    flight.reset(s.flight, t_m_now)
+    s.twist_rate_prev = np.nan
+    s.s = 0.0
+
+
+@jit
+def gp_step(s: Any, p: Any, m: MotorInputs, dt: float) -> float:
+    """``T_m`` by Eq. 13 on the GP-RK4 solution of Eq. 16/18, clamped to the motor's limits."""
+    smc = p.smc
+    twist_rate = m.x / smc.ratio - m.w_w
+    if not np.isnan(s.twist_rate_prev):  # the observer: trapezoid since the last step
+        s.theta_s += 0.5 * dt * (s.twist_rate_prev + twist_rate)
+    s.twist_rate_prev = twist_rate
+    flight.observe(s.flight, smc.compensation, m.t_c, m.locked, dt)
+    h = horizon(p)
+    x_pred = m.x
+    ctx = (s.flight, p, m, s.theta_s, twist_rate)
+    if h > 0.0 and p.scheme == CLASSICAL:
+        x_pred = classical(ctx, m.x, h)
+    elif h > 0.0:
+        x_pred = group_preserving(m.x, ctx, 0.0, h)[0]
+    theta_pred = s.theta_s + twist_rate * h
+    shaft = shaft_torque(p, theta_pred, x_pred, m.w_w)
+    at = MotorInputs(x_pred, m.x_d + m.x_d_rate * h, m.x_d_rate, m.t + h,
+                     flight.clutch_torque(s.flight, m.t_c, h), m.w_w, m.t_load, m.locked)
+    u_raw = sliding_law(smc, s.m0, at, shaft, s.terms)
+    limit = torque_limit(smc.t_max, smc.p_max, m.x)
+    u = min(max(u_raw, -limit), limit)
+    flight.commanded(s.flight, smc.compensation, u, dt)
+    # .s is the surface at the measured state, as SMC's (the law used the one ahead)
+    s.s, s.x_pred = surface_s(smc.surface, s.m0, m.x, m.x_d, m.t), x_pred
+    s.terms[8], s.terms[9], s.terms[10] = s.terms[7], x_pred, s.theta_s
+    s.terms[11] = 1.0 if u != u_raw else 0.0
+    s.stepped = 1.0
+    return u
+
+
+@jit
+def _reset(st: np.ndarray, pr: np.ndarray, x0: float, x_d0: float, x_d_rate0: float,
+           t_m_now: float) -> None:
+    gp_reset(st[0], pr[0], x0, x_d0, x_d_rate0, t_m_now)
+
+
+@jit
+def _step(st: np.ndarray, pr: np.ndarray, m: MotorInputs, dt: float) -> float:
+    return gp_step(st[0], pr[0], m, dt)
+
+
+class GpSlidingModeController(MotorLaw):
     """``step(inputs, dt) -> T_m`` (Eq. 13 on the GP-RK4 solution of Eq. 16/18)."""
 
-    params: GpSmcParams
-    surface: Surface = field(init=False)
-    flight: InFlight = field(init=False)
-    theta_s: float = 0.0  # rad, observed shaft twist
-    twist_rate_prev: float | None = None  # rad/s, x/(i0 ig) - w_w at the last step
-    s: float = 0.0
-    x_pred: float = 0.0
-    terms: dict[str, float] = field(default_factory=dict)
+    TERMS = TERMS
 
-    def __post_init__(self) -> None:
-        self.surface = Surface(self.params.smc.surface)
-        self.flight = InFlight(self.params.smc.compensation)
+    def __init__(self, params: GpSmcParams, st: np.ndarray | None = None) -> None:
+        super().__init__(params, params.smc.surface, STATE, st)
+
+    theta_s = property(lambda self: float(self.st[0]["theta_s"]),
+                       lambda self, v: self.st[0].__setitem__("theta_s", v),
+                       doc="rad, the observed shaft twist")
+    x_pred = property(lambda self: float(self.st[0]["x_pred"]), doc="rad/s, x(t + h)")
+
+    @property
+    def twist_rate_prev(self) -> float | None:
+        """rad/s, x/(i0 ig) - w_w at the last step (None before the first)."""
+        value = float(self.st[0]["twist_rate_prev"])
+        return None if np.isnan(value) else value
+
+    @twist_rate_prev.setter
+    def twist_rate_prev(self, value: float | None) -> None:
+        self.st[0]["twist_rate_prev"] = np.nan if value is None else value
 
     def reset(self, x0: float, x_d0: float, x_d_rate0: float, t_m_now: float) -> None:
         """A new slip phase: M0, the shaft twist that carries the motor torque, bumpless."""
-        p, smc = self.params, self.params.smc
-        self.surface.reset(x0, x_d0)
-        self.theta_s = smc.ratio * (t_m_now - smc.j_m * x_d_rate0) / p.k_s
-        self.flight.reset(t_m_now)
-        self.twist_rate_prev = None
-        self.s = 0.0
-
-    def shaft_torque(self, theta_s: float, x: float, w_w: float) -> float:
-        """Eq. 16's ``k_s theta_s + b_s (x / (i_0 i_g) - w_w)`` [Nm at the wheels]."""
-        p = self.params
-        return p.k_s * theta_s + p.b_s * (x / p.smc.ratio - w_w)
-
-    def zeta(self, m: MotorInputs, theta_rate: float) -> Callable[[float, float], float]:
-        """Eq. 18's slope ``zeta(x, tau)`` over the step (tau from now), DBC sign of T_c."""
-        smc = self.params.smc
-        j = smc.j_m + (smc.j_e if m.locked else 0.0)
-        flight, theta0 = self.flight, self.theta_s
-
-        def zeta(x: float, tau: float) -> float:
-            shaft = self.shaft_torque(theta0 + theta_rate * tau, x, m.w_w)
-            return (flight.motor_torque(tau) - smc.b_m * x + flight.clutch_torque(m.t_c, tau)
-                    - shaft / smc.ratio) / j
-
-        return zeta
+        _reset(self.st, self.pr, float(x0), float(x_d0), float(x_d_rate0), float(t_m_now))
 
     def step(self, m: MotorInputs, dt: float) -> float:
-        p, smc = self.params, self.params.smc
-        twist_rate = m.x / smc.ratio - m.w_w
-        if self.twist_rate_prev is not None:  # the observer: trapezoid since the last step
-            self.theta_s += 0.5 * dt * (self.twist_rate_prev + twist_rate)
-        self.twist_rate_prev = twist_rate
-        self.flight.observe(m.t_c, m.locked, dt)
-        h = p.horizon
-        x_pred = m.x
-        if h > 0.0 and p.scheme == "classical_rk4":
-            x_pred = rk4(self.zeta(m, twist_rate), m.x, h)
-        elif h > 0.0:
-            x_pred, _ = gp_rk4_scalar(m.x, self.zeta(m, twist_rate), 0.0, h)
-        theta_pred = self.theta_s + twist_rate * h
-        shaft = self.shaft_torque(theta_pred, x_pred, m.w_w)
-        ahead = replace(m, x=x_pred, x_d=m.x_d + m.x_d_rate * h, t=m.t + h,
-                        t_c=self.flight.clutch_torque(m.t_c, h))
-        u_raw, terms = sliding_law(smc, self.surface, ahead, shaft)
-        limit = torque_limit(smc.t_max, smc.p_max, m.x)
-        u = min(max(u_raw, -limit), limit)
-        self.flight.commanded(u, dt)
-        # .s is the surface at the measured state, as SMC's (the law used the one ahead)
-        self.s, self.x_pred = self.surface.s(m.x, m.x_d, m.t), x_pred
-        self.terms = {**terms, "s_ahead": terms["s"], "x_pred": x_pred,
-                      "theta_s": self.theta_s, "saturated": float(u != u_raw)}
-        return u
+        return _step(self.st, self.pr, motor_inputs(m), float(dt))

@@ -7,9 +7,14 @@ copy of the vehicle data rather than a handle on the plant.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
+from typing import Any
 
+import numpy as np
+
+from hevhil.compiled import jit, params_record
 from hevhil.config.scenario import ScenarioConfig
 from hevhil.config.vehicle import VehicleConfig
 
@@ -66,24 +71,45 @@ class Nominal:
         """Rigid driveline inertia reflected to the motor shaft (clutch open)."""
         return self.j_m + (self.j_w + self.mass * self.r_w**2) / self.ratio**2
 
+    @functools.cached_property
+    def record(self) -> np.ndarray:
+        """The nominal data as the kernels read it, the derived values with it."""
+        return params_record(self, ratio=self.ratio, j_wheel_side=self.j_wheel_side,
+                             j_eq=self.j_eq)
+
     def road_torque(self, v: float) -> float:
-        """Road-load torque at the wheels [Nm] at vehicle speed v [m/s] (the paper's Eq. 2,
-        without its delta m dv/dt term, which is the vehicle's inertia)."""
-        v_kmh = v / KMH
-        rolling = (self.mass * self.gravity * self.f_r * math.cos(self.slope)
-                   * math.tanh(v / self.rolling_smoothing))
-        grade = self.mass * self.gravity * math.sin(self.slope)
-        aero = self.drag_area * v_kmh * abs(v_kmh) / 21.15
-        return (rolling + grade + aero) * self.r_w
+        return road_torque(self.record[0], float(v))
 
     def road_gradient(self, w_m: float) -> float:
-        """d(road torque at the wheels)/d(motor speed) [Nm s/rad]: the aero share."""
-        v_kmh = w_m * self.r_w / self.ratio / KMH
-        return 2.0 * self.drag_area * abs(v_kmh) / 21.15 * self.r_w * self.r_w / self.ratio / KMH
+        return road_gradient(self.record[0], float(w_m))
 
     def engine_friction(self, w_e: float) -> float:
-        """Engine friction torque [Nm] the indicated request must add to get a net torque."""
-        return self.engine_fric_c0 + self.engine_fric_c1 * w_e if w_e > 0.0 else 0.0
+        return engine_friction(self.record[0], float(w_e))
+
+
+@jit
+def road_torque(n: Any, v: float) -> float:
+    """Road-load torque at the wheels [Nm] at vehicle speed v [m/s] (the paper's Eq. 2,
+    without its delta m dv/dt term, which is the vehicle's inertia); n: the nominal record."""
+    v_kmh = v / KMH
+    rolling = (n.mass * n.gravity * n.f_r * math.cos(n.slope)
+               * math.tanh(v / n.rolling_smoothing))
+    grade = n.mass * n.gravity * math.sin(n.slope)
+    aero = n.drag_area * v_kmh * abs(v_kmh) / 21.15
+    return (rolling + grade + aero) * n.r_w
+
+
+@jit
+def road_gradient(n: Any, w_m: float) -> float:
+    """d(road torque at the wheels)/d(motor speed) [Nm s/rad]: the aero share."""
+    v_kmh = w_m * n.r_w / n.ratio / KMH
+    return 2.0 * n.drag_area * abs(v_kmh) / 21.15 * n.r_w * n.r_w / n.ratio / KMH
+
+
+@jit
+def engine_friction(n: Any, w_e: float) -> float:
+    """Engine friction torque [Nm] the indicated request must add to get a net torque."""
+    return n.engine_fric_c0 + n.engine_fric_c1 * w_e if w_e > 0.0 else 0.0
 
 
 def nominal_from_config(vehicle: VehicleConfig, scenario: ScenarioConfig) -> Nominal:

@@ -35,7 +35,7 @@ f8 = np.float64
 
 def jit(fn: F) -> F:
     """numba's ``njit(cache=True)``: compiled once, kept on disk."""
-    compiled: F = njit(cache=True)(fn)
+    compiled: F = njit(cache=True)(fn)  # type: ignore[assignment] # a dispatcher calls as fn
     return compiled
 
 
@@ -95,8 +95,9 @@ def _leaf(value: Any, meta: dict[str, Any], name: str) -> float:
     raise TypeError(f"{name}: expected a number, got {value!r}")
 
 
-def params_dtype(obj: Any) -> np.dtype[Any]:
-    """The record dtype of a parameter dataclass (nested dataclasses nest)."""
+def params_dtype(obj: Any, extra: Iterable[str] = ()) -> np.dtype[Any]:
+    """The record dtype of a parameter dataclass (nested dataclasses nest), with `extra`
+    float fields after its own (derived values the kernels read)."""
     parts: list[tuple[str, Any]] = []
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
@@ -104,7 +105,7 @@ def params_dtype(obj: Any) -> np.dtype[Any]:
             parts.append((f.name, params_dtype(value)))
         else:
             parts.append((f.name, f8))
-    return np.dtype(parts)
+    return np.dtype(parts + [(name, f8) for name in extra])
 
 
 def _fill(rec: Any, obj: Any) -> None:
@@ -116,8 +117,11 @@ def _fill(rec: Any, obj: Any) -> None:
             rec[f.name] = _leaf(value, dict(f.metadata), f.name)
 
 
-def params_record(obj: Any) -> np.ndarray:
-    """A parameter dataclass as a one-element record (what the kernels take)."""
-    rec = record(params_dtype(obj))
+def params_record(obj: Any, **extra: float) -> np.ndarray:
+    """A parameter dataclass as a one-element record (what the kernels take); `extra` adds
+    derived fields (e.g. a property's value)."""
+    rec = record(params_dtype(obj, extra))
     _fill(rec[0], obj)
+    for name, value in extra.items():
+        rec[0][name] = value
     return rec

@@ -28,6 +28,9 @@ from plant_node.units import kmh_to_m_s
 COMMANDS = ("IgnitionReq", "StarterReq", "EngineTorqueReq", "MotorTorqueReq",
             "ClutchForceReq")  # the order of stepper.step's command
 INTEGER_SIGNALS = ("ClutchState", "EngineOn", "Gear")
+STATE_FIELDS = {"w_e": "w_e", "w_m": "w_m", "w_w": "w_w", "theta_s": "theta_s",
+                "theta_e": "theta_e", "lining_temp": "lining_temp", "engine_torque": "act_e",
+                "motor_torque": "act_m", "clutch_force": "act_f"}  # PlantState's, the record's
 
 
 @dataclass(frozen=True)
@@ -84,15 +87,16 @@ class Plant:
     @property
     def state(self) -> PlantState:
         s = self.st[0]
-        return PlantState(*(float(s[n]) for n in ("w_e", "w_m", "w_w", "theta_s", "theta_e",
-                                                  "lining_temp", "act_e", "act_m", "act_f")),
+        return PlantState(**{name: float(s[field]) for name, field in STATE_FIELDS.items()},
                           clutch=ClutchState(int(s["mode"])))
 
     def step(self, commands: Mapping[str, float], dt: float, slope: float = 0.0) -> None:
         """Advance by dt [s] holding the commands; slope [rad], positive uphill."""
         if not dt > 0.0:
             raise ValueError(f"dt must be positive, got {dt!r}")
-        cmd = tuple(float(commands.get(name, 0.0)) for name in COMMANDS)
+        ignition, starter, engine, motor, force = (float(commands.get(name, 0.0))
+                                                   for name in COMMANDS)
+        cmd = (ignition, starter, engine, motor, force)
         stepper.step(self.st, self.record, cmd, float(dt), float(slope))
         self._measured = None
 

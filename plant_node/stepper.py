@@ -139,30 +139,40 @@ def event_after(c: float, ctx: tuple[Any, Any]) -> float:
     return event_value(s, p, rk4_from(s, p, state_y(s), 0.0, c)[0], c)
 
 
-@jit
-def locate_zero(g: Callable[[float, Any], float], ctx: Any, g_start: float, g_end: float,
-                dt: float, tol: float, iterations: int = EVENT_ITER) -> tuple[float, bool]:
-    """Where g(c, ctx) crosses zero in [0, dt], given g(0) = g_start >= 0 > g(dt) = g_end:
-    Illinois regula falsi; (the point, whether |g| fell below `tol` within `iterations`)."""
-    a, fa = 0.0, g_start
-    b, fb = dt, g_end
-    c, side = b, 0
-    for _ in range(iterations):
-        c = (a * fb - b * fa) / (fb - fa)
-        fc = g(c, ctx)
-        if abs(fc) < tol:
-            return c, True
-        if fc > 0.0:
-            a, fa = c, fc
-            if side == 1:
-                fb *= 0.5
-            side = 1
-        else:
-            b, fb = c, fc
-            if side == -1:
-                fa *= 0.5
-            side = -1
-    return c, False
+def locate_zero_of(g: Callable[[float, Any], float]) -> Callable[..., tuple[float, bool]]:
+    """The zero search for one event function `g(c, ctx)`, compiled with `g` bound in (a
+    function passed as an argument would keep the compiled code off the disk cache)."""
+
+    @jit
+    def locate_zero(ctx: Any, g_start: float, g_end: float, dt: float, tol: float,
+                    iterations: int = EVENT_ITER) -> tuple[float, bool]:
+        """Where g(c, ctx) crosses zero in [0, dt], given g(0) = g_start >= 0 > g(dt) =
+        g_end: Illinois regula falsi; (the point, whether |g| fell below `tol` within
+        `iterations`)."""
+        a, fa = 0.0, g_start
+        b, fb = dt, g_end
+        c, side = b, 0
+        for _ in range(iterations):
+            c = (a * fb - b * fa) / (fb - fa)
+            fc = g(c, ctx)
+            if abs(fc) < tol:
+                return c, True
+            if fc > 0.0:
+                a, fa = c, fc
+                if side == 1:
+                    fb *= 0.5
+                side = 1
+            else:
+                b, fb = c, fc
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+        return c, False
+
+    return locate_zero
+
+
+locate_event = locate_zero_of(event_after)
 
 
 @jit
@@ -182,8 +192,8 @@ def integrate(s: Any, p: Any, dt: float) -> None:
         book(s, y1, work)
         return
     tol = SLIP_TOL if s.mode == SLIPPING else TORQUE_TOL
-    t_c, converged = locate_zero(event_after, (s, p), event_value(s, p, y0, 0.0),
-                                 event_value(s, p, y1, dt), dt, tol)
+    t_c, converged = locate_event((s, p), event_value(s, p, y0, 0.0),
+                                  event_value(s, p, y1, dt), dt, tol)
     s.unconverged += 0.0 if converged else 1.0
     y_c, work = rk4_from(s, p, y0, 0.0, t_c)
     book(s, y_c, work)

@@ -27,7 +27,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("hevhil", "plant_node", "ecu_node", "benchmarks")
 LAYERS: dict[str, tuple[str, ...]] = {
-    "base": ("hevhil", "hevhil.errors", "hevhil.console"),
+    "base": ("hevhil", "hevhil.errors", "hevhil.console", "hevhil.compiled", "hevhil.numeric"),
     "config": ("hevhil.config",),
     "can I/O and the DBC contract": ("hevhil.protocol", "hevhil.canio"),
     "node runtime": ("hevhil.runtime",),

@@ -2,22 +2,58 @@
 
 The ECU's driver follows it (`target`: speed and slope in SI), the plant node and the
 in-process harness record it beside the run (`speed_kmh`), and a trace rebuilt from a log
-puts it on its time grid (`speeds_kmh`). Scalar look-ups use :mod:`bisect` on plain lists (a
-numpy call per scalar costs microseconds in the 2 ms control step); the arithmetic of
-`speed_kmh` is `np.interp`'s (slope times the distance from the left point, plus that
-point's value), so the scalar and the array forms agree to the bit.
+puts it on its time grid (`speeds_kmh`). The scalar look-ups are compiled kernels on the
+cycle's `table` (rows TABLE_ROWS, one column per point), which the compiled ECU and the
+in-process loop read too; the arithmetic of `speed_kmh` is `np.interp`'s (slope times the
+distance from the left point, plus that point's value), so the scalar and the array forms
+agree to the bit.
 """
 
 from __future__ import annotations
 
 import functools
-from bisect import bisect_right
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hevhil.compiled import jit
+
 KMH = 1.0 / 3.6  # m/s per km/h
+# the table's rows: the points' times [s], speeds [m/s] and [km/h], and the slope of the
+# segment each point starts [m/s^2] and [km/h per s] (zero from the last point on)
+T, V, V_KMH, SLOPE, SLOPE_KMH = range(5)
+TABLE_ROWS = ("t", "v", "v_kmh", "slope", "slope_kmh")
+
+
+@jit
+def _segment(table: np.ndarray, t: float) -> int:
+    """The index of the point at or before t: -1 before the first."""
+    return int(np.searchsorted(table[T], t, side="right")) - 1
+
+
+@jit
+def cycle_target(table: np.ndarray, t: float) -> tuple[float, float]:
+    """Target ``(speed [m/s], acceleration [m/s^2])`` at time t (slope right-continuous)."""
+    i = _segment(table, t)
+    last = table.shape[1] - 1
+    if i < 0:
+        return float(table[V, 0]), 0.0
+    if i >= last:
+        return float(table[V, last]), 0.0
+    return float(table[V, i] + table[SLOPE, i] * (t - table[T, i])), float(table[SLOPE, i])
+
+
+@jit
+def cycle_speed_kmh(table: np.ndarray, t: float) -> float:
+    """Target speed [km/h] at time t, as ``np.interp`` computes it."""
+    i = _segment(table, t)
+    last = table.shape[1] - 1
+    if i < 0:
+        return float(table[V_KMH, 0])
+    if i >= last:
+        return float(table[V_KMH, last])
+    return float(table[SLOPE_KMH, i] * (t - table[T, i]) + table[V_KMH, i])
 
 
 class DriveCycle:
@@ -33,24 +69,17 @@ class DriveCycle:
         # Slope of each segment [m/s^2] and [km/h per s]; zero outside the points.
         self._slopes = _slopes(self._t, self._v)
         self._slopes_kmh = _slopes(self._t, self._v_kmh)
+        rows = (self._t, self._v, self._v_kmh, [*self._slopes, 0.0], [*self._slopes_kmh, 0.0])
+        self.table = np.array(rows, dtype=float)
 
     @property
     def initial_kmh(self) -> float:
         """The speed at the first point [km/h] (where a run starts)."""
         return self._v_kmh[0]
 
-    def _segment(self, t: float) -> int:
-        """The index of the point at or before t: -1 before the first."""
-        return bisect_right(self._t, t) - 1
-
     def target(self, t: float) -> tuple[float, float]:
         """Target ``(speed [m/s], acceleration [m/s^2])`` at time t (slope right-continuous)."""
-        i = self._segment(t)
-        if i < 0:
-            return self._v[0], 0.0
-        if i >= len(self._slopes):
-            return self._v[-1], 0.0
-        return self._v[i] + self._slopes[i] * (t - self._t[i]), self._slopes[i]
+        return cycle_target(self.table, float(t))
 
     def speed(self, t: float) -> float:
         """Target speed [m/s] at time t."""
@@ -62,12 +91,7 @@ class DriveCycle:
 
     def speed_kmh(self, t: float) -> float:
         """Target speed [km/h] at time t, as ``np.interp`` computes it."""
-        i = self._segment(t)
-        if i < 0:
-            return self._v_kmh[0]
-        if i >= len(self._slopes_kmh):
-            return self._v_kmh[-1]
-        return self._slopes_kmh[i] * (t - self._t[i]) + self._v_kmh[i]
+        return cycle_speed_kmh(self.table, float(t))
 
     def speeds(self, t: ArrayLike) -> NDArray[np.float64]:
         """Target speeds [m/s] for an array of times."""

@@ -23,6 +23,7 @@ from ecu_node.fuzzy_pi import (
     infer,
     memberships,
 )
+from hevhil.compiled import params_record
 
 # Tables 2 and 3 typed again from the paper, this time column by column: one line per e-dot
 # label (the tables' columns; Table 3's header prints "e" there, they are e-dot as in Table 2),
@@ -165,7 +166,7 @@ HAND_GAINS = [
 @pytest.mark.parametrize(("e", "de", "kp", "ki"), HAND_GAINS)
 def test_gains_by_hand_from_the_tables_and_eq_22_23(e: float, de: float, kp: float,
                                                     ki: float) -> None:
-    got_kp, got_ki, _, _ = gains(params(), e, de)
+    got_kp, got_ki, _, _ = gains(params_record(params())[0], e, de)
     assert_allclose((got_kp, got_ki), (kp, ki), rtol=1e-12)
 
 

@@ -12,11 +12,12 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
+from numba import njit
 from numpy.testing import assert_allclose
 
 from ecu_node.gp_rk4 import (
     gp_rk4_integrate,
-    gp_rk4_scalar,
+    gp_rk4_scalar_of,
     gp_rk4_stages,
     gp_rk4_step,
     gps_cayley_step,
@@ -25,6 +26,7 @@ from ecu_node.gp_rk4 import (
 J_M, RATIO, K_S, B_S, W_W = 0.8, 11.074, 20000.0, 300.0, 11.0
 
 
+@njit
 def torques(t: float) -> tuple[float, float]:
     """Motor torque and clutch drag on the driven plate [Nm] (slipping, rising)."""
     return 380.0 + 60.0 * math.sin(9.0 * t), -40.0 - 120.0 * t
@@ -75,13 +77,24 @@ def test_the_augmented_state_stays_on_the_cone() -> None:
     assert len(points) == 4  # Eq. 17's four points
 
 
+THETA0 = float(Y0[1])
+
+
+@njit
+def motor_slope(x: float, t: float, ctx: tuple[float]) -> float:
+    """Eq. 18's scalar slope, theta_s a function of time along its rate ctx[0] (as the ECU
+    uses it)."""
+    t_m, t_c = torques(t)
+    shaft = K_S * (THETA0 + ctx[0] * t) + B_S * (x / RATIO - W_W)
+    return (t_m + t_c - shaft / RATIO) / J_M
+
+
+gp_rk4_scalar = gp_rk4_scalar_of(motor_slope)
+
+
 def motor_zeta(theta_rate: float) -> Callable[[float, float], float]:
-    """Eq. 18's scalar slope, theta_s a function of time along its rate (as the ECU uses it)."""
-    def zeta(x: float, t: float) -> float:
-        t_m, t_c = torques(t)
-        shaft = K_S * (Y0[1] + theta_rate * t) + B_S * (x / RATIO - W_W)
-        return (t_m + t_c - shaft / RATIO) / J_M
-    return zeta
+    """The same slope as a function of (x, t), for the general scheme."""
+    return lambda x, t: motor_slope(x, t, (theta_rate,))
 
 
 @pytest.mark.parametrize("h", [0.002, 0.007, 0.05])
@@ -89,12 +102,12 @@ def test_scalar_closed_form_is_the_general_scheme(h: float) -> None:
     zeta = motor_zeta(0.02)
     general = gp_rk4_step(np.array([Y0[0]]), lambda x, t: np.array([zeta(float(x[0]), t)]),
                           0.1, h)[0][0]
-    closed, _ = gp_rk4_scalar(float(Y0[0]), zeta, 0.1, h)
+    closed, _ = gp_rk4_scalar(float(Y0[0]), (0.02,), 0.1, h)
     assert_allclose(closed, general, rtol=1e-13)
 
 
 def test_scalar_scheme_is_fourth_order_on_eq_18() -> None:
-    zeta = motor_zeta(0.02)
+    zeta = (0.02,)
     fine = float(Y0[0])
     n_ref = 20000
     for k in range(n_ref):
@@ -122,7 +135,7 @@ def test_regulation_coefficients_tend_to_eq_17s_points() -> None:
     zeta = motor_zeta(0.02)
     x = float(Y0[0])
     for h in (0.01, 0.001, 0.0001):
-        _, lam = gp_rk4_scalar(x, zeta, 0.0, h)
+        _, lam = gp_rk4_scalar(x, (0.02,), 0.0, h)
         tau = h / 2
         # (rounding: lambda is (point - x) / zeta, a difference of about z x, z ~ h zeta / x)
         assert_allclose(lam[0], tau / (1.0 - tau * zeta(x, 0.0) / (2.0 * x)), rtol=1e-9)
@@ -132,13 +145,23 @@ def test_regulation_coefficients_tend_to_eq_17s_points() -> None:
         assert abs(dev[2]) <= h * h
 
 
+@njit
+def _identity(x: float, t: float, ctx: tuple[()]) -> float:
+    return x
+
+
+@njit
+def _fast_decay(x: float, t: float, ctx: tuple[()]) -> float:
+    return -100.0 * x
+
+
 def test_zero_state_and_oversized_steps_are_rejected() -> None:
     with pytest.raises(ValueError, match="non-zero"):
         gp_rk4_step(np.zeros(2), shaft_model, 0.0, 0.1)
     with pytest.raises(ValueError, match="non-zero"):
-        gp_rk4_scalar(0.0, lambda x, t: x, 0.0, 0.1)
+        gp_rk4_scalar_of(_identity)(0.0, (), 0.0, 0.1)
     with pytest.raises(ValueError, match="too large"):  # the step would flip the state's sign
-        gp_rk4_scalar(1.0, lambda x, t: -100.0 * x, 0.0, 0.05)
+        gp_rk4_scalar_of(_fast_decay)(1.0, (), 0.0, 0.05)
 
 
 def test_cayley_step_keeps_the_null_cone() -> None:

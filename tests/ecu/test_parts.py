@@ -17,6 +17,7 @@ from ecu_node.engagement import ClutchSchedule, ramp_force, toward_full_clamp
 from ecu_node.params import nominal_from_config
 from ecu_node.pi import PI
 from ecu_node.smc import torque_limit
+from hevhil.compiled import params_record
 from hevhil.config import CONFIG_FILES, load_config
 from hevhil.errors import ConfigError
 
@@ -151,7 +152,8 @@ def test_ems_engine_rises_at_its_rate_and_the_motor_fills_what_it_does_not_give(
     assert_allclose(split.engine, 80.0)  # a falling share is followed at once
 
 
-SCHED = ClutchSchedule(kiss_force=300.0, ramp_rate=1000.0, lock_rate=30000.0, max_force=15000.0)
+SCHED = params_record(ClutchSchedule(kiss_force=300.0, ramp_rate=1000.0, lock_rate=30000.0,
+                                     max_force=15000.0))[0]
 
 
 def test_clutch_ramps() -> None:

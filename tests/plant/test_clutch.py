@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from numba import njit
 from driving import changed, command, run, transition
+from numba import njit
 
 from hevhil.config.vehicle import VehicleConfig
 from plant_node.driveline import friction_coefficient
 from plant_node.params import params_from_config, plant_record
 from plant_node.plant import Plant
-from plant_node.stepper import locate_zero
+from plant_node.stepper import locate_zero_of
 
 
 def record(plant: Plant) -> tuple[int, float, float, float]:
@@ -114,14 +114,14 @@ def _jump(t: float, ctx: tuple[()]) -> float:
 
 
 def test_the_event_search_converges_on_a_smooth_crossing() -> None:
-    t, converged = locate_zero(_line, (), 0.4e-3, -0.6e-3, 1e-3, tol=1e-12)
+    t, converged = locate_zero_of(_line)((), 0.4e-3, -0.6e-3, 1e-3, tol=1e-12)
     assert converged and t == pytest.approx(0.4e-3, abs=1e-12)
 
 
 def test_an_event_search_that_cannot_converge_says_so_and_ends_at_the_crossing() -> None:
     """A function that jumps across zero never gets within the tolerance: the search ends at
     its last estimate, which brackets the jump, and reports that it did not converge."""
-    t, converged = locate_zero(_jump, (), 1.0, -1.0, 1e-3, tol=1e-9, iterations=60)
+    t, converged = locate_zero_of(_jump)((), 1.0, -1.0, 1e-3, tol=1e-9, iterations=60)
     assert not converged and t == pytest.approx(0.3e-3, abs=1e-6)
 
 
