@@ -10,12 +10,19 @@ duration_s: 30.0
 # 20 km/h at 13 s, so the transition falls where the paper's does (slip from
 # about 13.6 s); the acceleration holds through the transition, so the only
 # disturbance there is the engine and clutch, and ends at 18 s in a cruise.
+# A run of duration_s (30 s) ends in that cruise. Beyond it the bus brakes on
+# the motor (0.65 m/s^2, about 390 Nm of regeneration), falls below V_e_max
+# minus the hysteresis (back to EV: clutch open, engine off) and stops: a run
+# longer than the cycle (hevhil run --repeat N, or --duration past 45 s)
+# repeats it, EV -> hybrid -> EV each 45 s lap, and so must end at rest.
 drive_cycle:
   - [0.0, 0.0]
   - [1.0, 0.0]
   - [13.0, 20.0]
   - [18.0, 28.3]
   - [30.0, 28.3]
+  - [42.0, 0.0]
+  - [45.0, 0.0]
 
 # Vehicle speed at which the engine is started and the clutch engaged [km/h]
 # (the paper's V_e_max).

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from ecu_node.node import NODE, EcuNode
-from hevhil.runtime.node_cli import EXIT_OK, main_guard, node_parser
+from hevhil.runtime.node_cli import main_guard, node_parser
 from hevhil.runtime.nodes import duration_s, run_to_summary, start
 
 log = logging.getLogger("ecu_node")
@@ -26,10 +26,9 @@ def _run(args: argparse.Namespace) -> int:
     started = start(args, NODE)
     node = EcuNode(started, args.case, args.clock == "realtime", args.peer_timeout)
     n_control = started.timing.control_steps(duration_s(args, started.config))
-    run_to_summary(started, lambda: node.run(n_control),
-                   lambda: node.summary(args.clock, args.case), args.summary,
-                   lambda summary: _report(node, summary))
-    return EXIT_OK
+    return run_to_summary(started, lambda: node.run(n_control),
+                          lambda: node.summary(args.clock, args.case), args.summary,
+                          lambda summary: _report(node, summary))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

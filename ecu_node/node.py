@@ -28,16 +28,36 @@ from ecu_node.ecu import Ecu
 from ecu_node.safety import EcuGuard, StepClock, StepPhase
 from hevhil.errors import ConfigError
 from hevhil.protocol.codec import Decoder
+from hevhil.protocol.receiver import TIMEOUT_CYCLES
 from hevhil.runtime.clock import LatenessStats
+from hevhil.runtime.drive_cycle import DriveCycle
+from hevhil.runtime.events import Kind
 from hevhil.runtime.fault_plan import FaultHook
+from hevhil.runtime.laps import Laps
 from hevhil.runtime.node_cli import PeerLost
-from hevhil.runtime.nodes import Cyclic, DbcIdentity, Started, Transmitter, heartbeat, safe_command
+from hevhil.runtime.nodes import (
+    Cyclic,
+    DbcIdentity,
+    Started,
+    Transmitter,
+    WallClock,
+    heartbeat,
+    safe_command,
+)
+from hevhil.runtime.stop import request
+from hevhil.runtime.watch import OverrunWatch, ReceiveWatch, timed_out
 
 log = logging.getLogger(__name__)
 
 NODE = "ECU"
 IDLE_POLL_S = 0.05
 MISSING_END_STEPS = 50  # plant silent this close to the end: it finished, its last frames lost
+DATA = ("PLANT_Torques", "PLANT_Speeds")  # what the control step needs, gated by EcuGuard
+SPEEDS = "PLANT_Speeds"
+SAFE_ACTION = "safe state: zero torque, clutch open, PlantDataInvalid set"
+SILENT_ACTION = ("nothing to answer: the plant's own timeout takes it to its safe state; the "
+                 "ECU answers in its safe state until the plant's data is valid again")
+LATE_ANSWERS = "the commands went out a control period or more after their trigger"
 
 
 class EcuNode:
@@ -52,9 +72,13 @@ class EcuNode:
                        config.controllers, case)
         self.case_code = dbc.case_code(case)
         self.guard = EcuGuard(self.ecu, safe_command(dbc), dbc.code("ClutchState", "LOCKED"))
-        self.identity = DbcIdentity(dbc, "PLANT_Heartbeat")
+        self.events = started.events
+        self.events.sim_time = self._event_time
+        self.identity = DbcIdentity(dbc, "PLANT_Heartbeat", self.events)
         self.heartbeat_id = dbc.message("PLANT_Heartbeat").frame_id
-        self.hook = FaultHook(started.faults, dbc, NODE) if started.faults else None
+        cycle = DriveCycle(config.scenario.drive_cycle)
+        self.hook = FaultHook(started.faults, dbc, NODE, cycle.lap_time) \
+            if started.faults else None
         self._speeds_ns = 0  # arrival of the last PLANT_Speeds handled
         self._kernel_ns = 0  # the kernel's receive time of the frame being handled
         self.stale_steps = 0
@@ -68,7 +92,14 @@ class EcuNode:
         self.realtime = realtime
         self.tx = Transmitter(started, NODE)
         self.rx = Decoder(dbc, NODE, start_ns=time.monotonic_ns() if realtime else 0)
-        self.ids = {dbc.message(n).frame_id: n for n in ("PLANT_Torques", "PLANT_Speeds")}
+        self.watch = ReceiveWatch(self.rx.states, self.events, peer="PLANT",
+                                  heartbeat="PLANT_Heartbeat", gated=DATA,
+                                  actions={"PLANT_Status": "status only: the control step does "
+                                                           "not use it"},
+                                  ignored=self.rx.ignored,
+                                  peer_lost_action=f"waiting for it up to {peer_timeout_s:g} s")
+        self.overruns = OverrunWatch(self.events, LATE_ANSWERS)
+        self.ids = {dbc.message(n).frame_id: n for n in DATA}
         self.status_due = Cyclic(dbc.cycle_ns("ECU_Status"))
         self.heartbeat_due = Cyclic(dbc.cycle_ns("ECU_Heartbeat"))
         self.announce_due = Cyclic(dbc.cycle_ns("ECU_Heartbeat"))  # lockstep, before step 0
@@ -78,6 +109,18 @@ class EcuNode:
         self.timing = LatenessStats(self.loop.control_ns)
         self.t0_ns = time.monotonic_ns()
         self.now_ns = 0
+        self.stop = request()
+        self.wall = WallClock(lambda: self.laps.finish())
+        self.sent_before_peer: dict[str, int] | None = None  # sent before the plant was heard
+        self.sent_before_last: dict[str, int] | None = None  # ... before its last step came
+        self._silence_told = False
+        self._safe_since = 0.0
+        lap_steps = round(cycle.lap_s / (self.loop.control_ns / 1e9))
+        self.laps = Laps("ecu", cycle.lap_s, lap_steps, 1, log)
+        self._lap_marks = (0, 0)  # safe-state entries and events when the lap began
+        if rejoin:
+            self.events.emit(Kind.RESTART, "ECU", "rejoining a run under way (--rejoin)",
+                             "safe state until two PLANT_Heartbeats give the step count")
 
     def run(self, n_control: int) -> None:
         """Answer the plant until its last step, or fail when it goes silent too early."""
@@ -86,15 +129,26 @@ class EcuNode:
             raise ConfigError(f"--rejoin: the heartbeat phase fixes the step only within "
                               f"{period * self.loop.control_ns / 1e9:g} s; this run has "
                               f"{n_control} steps")
+        self.laps.laps = max(1, -(-n_control // self.laps.steps_per_lap))
+        with self.wall:
+            self._answer(n_control)
+
+    def _answer(self, n_control: int) -> None:
         last_heard = time.monotonic()
         while self.k < n_control - 1:
+            if self.k == n_control - 2:  # the next PLANT_Speeds is the last: count from here
+                self.sent_before_last = self.sent_before_last or dict(self.tx.sent)
+            self.stop.check()
             self._idle_frames()
             self._release_due()
             item = self.io.inbox.get(IDLE_POLL_S if not self.hook else 0.001)
             if item is not None:
                 last_heard = time.monotonic()
                 self._handle(*item)
+                self._poll_watch()
                 continue
+            self._poll_watch()
+            self._idle_silence()
             silent = time.monotonic() - last_heard
             if self.k < 0 and silent > self.peer_timeout_s:
                 raise PeerLost(f"no plant frame within {self.peer_timeout_s:g} s on "
@@ -105,6 +159,30 @@ class EcuNode:
             if self.k >= 0 and silent > self.peer_timeout_s:
                 raise PeerLost(f"plant silent for {silent:.1f} s after step {self.k} "
                                f"of {n_control}")
+
+    def _receiver_now(self) -> int:
+        """The receiver's time: monotonic in realtime, the step's in lockstep."""
+        return time.monotonic_ns() if self.realtime else (self.k + 1) * self.loop.control_ns
+
+    def _event_time(self) -> float:
+        """Simulated time for an event: the step's, and in realtime the wall time since."""
+        return self._fault_time() if self.realtime else self.loop.step_time(max(self.k, 0))
+
+    def _poll_watch(self) -> None:
+        self.watch.poll(self._receiver_now(), self._event_time())
+
+    def _idle_silence(self) -> None:
+        """Realtime, no frame for a poll: say once that the plant's data timed out (its
+        loss shows here, not at a control step, since there is none without it)."""
+        state = self.rx.states[SPEEDS]
+        if self._silence_told or not self.realtime or self.k < 0:
+            return
+        now = time.monotonic_ns()
+        if state.last_good_ns is None or now - state.last_good_ns <= state.timeout_ns:
+            return
+        self._silence_told = True
+        self.events.emit(Kind.RX_TIMEOUT, SPEEDS, timed_out(state, now, self._event_time()),
+                         SILENT_ACTION, conditions=(f"{SPEEDS}.timeout",), failed=True)
 
     def _handle(self, arrived_ns: int, msg: can.Message) -> None:
         if not self.hook:
@@ -142,24 +220,89 @@ class EcuNode:
 
     def _on_heartbeat(self, values: dict[str, float], arrived_ns: int) -> None:
         self.identity.check(values)
+        before = self.k if self.clock.k is None else self.clock.k
         if self.clock.on_heartbeat(self._kernel_ns):
-            log.info("step count synchronised from the heartbeat phase: k=%s", self.clock.k)
+            k = self.clock.k
+            self.events.emit(Kind.RESYNC, "PLANT_Heartbeat",
+                             f"step count synchronised from the heartbeat phase: k={k}",
+                             "answering PLANT_Speeds again")
+            if k is not None and k < before:
+                self.events.emit(Kind.RESTART, "PLANT",
+                                 f"restarted: its step count began again (k={k} after "
+                                 f"{before})", "following its new count")
 
     def _control(self, step: int, now_ns: int, arrived_ns: int) -> None:
         if self.clock.behind(step, self._kernel_ns):
             self.stale_steps += 1  # already answered: a late copy must not move the count
             return
+        if self.sent_before_peer is None:
+            self.sent_before_peer = dict(self.tx.sent)
+        lost = self.clock.lost_sync
         k = self.clock.on_speeds(step, self._kernel_ns)
         self._speeds_ns = time.monotonic_ns()  # handled now (arrival may be a backlog ago)
+        self._silence_told = False
+        if self.clock.lost_sync != lost:
+            self.events.emit(Kind.SYNC_LOST, SPEEDS, "step count lost: the 8-bit Step may "
+                             "have wrapped unseen in a gap, or the heartbeats disagree with it",
+                             "safe state until two PLANT_Heartbeats agree on the phase",
+                             failed=True, conditions=("safe_state",))
         self.k = self.k if k is None else k
         valid = all(self.rx.valid(n, now_ns) for n in self.ids.values())
         # t as the in-process harness computes it, to the last bit: mode timers compare to it.
         t = self.loop.step_time(max(self.k, 0))
+        usable = self.guard.usable
         command = self.guard.step(self.seen, valid and k is not None, self.identity.mismatch, t)
+        if self.guard.usable != usable and (self.guard.safe_entries or self.guard.resyncs):
+            self._guard_changed(t, now_ns)
         self.tx.send("ECU_Command", command, step=step)
         self.timing.record(arrived_ns, time.monotonic_ns())
+        if self.realtime:  # in lockstep the plant waits: a late answer is no overrun
+            self.overruns.poll(self.timing.overruns, now_ns, t)
+        self.laps.mode(self.ecu.mode.name, t, float(self.seen.get("VehicleSpeed", 0.0)))
+        while (self.k + 1) // self.laps.steps_per_lap > self.laps.lap:
+            self._close_lap(t)
         if not self.realtime:
             self._cyclic_frames(self.k * self.loop.control_ns)
+
+    def _guard_changed(self, t: float, now_ns: int) -> None:
+        """The safe state entered or left (not at start-up): one event, why and what now."""
+        data = tuple(f"{n}.timeout" for n in DATA)
+        if not self.guard.usable:
+            self._safe_since = t
+            subject, cause = self._why_safe(now_ns, t)
+            self.events.emit(Kind.SAFE_STATE, subject, cause, SAFE_ACTION, t_s=t,
+                             conditions=("safe_state", *data), failed=True)
+            return
+        mode = self.guard.resumed_in.name if self.guard.resumed_in is not None else "EV"
+        self.events.emit(Kind.SAFE_STATE_LEFT, "PLANT",
+                         f"data valid again after {t - self._safe_since:.3f} s in the safe "
+                         "state", f"mode re-synchronised to {mode} at "
+                         f"{float(self.seen.get('VehicleSpeed', 0.0)):.1f} km/h", t_s=t,
+                         conditions=("safe_state", *data), failed=False)
+
+    def _why_safe(self, now_ns: int, t: float) -> tuple[str, str]:
+        """(subject, cause) of a safe-state entry."""
+        if self.identity.mismatch:
+            return "PLANT_Heartbeat", "refused: the plant runs another DBC (its DbcHash)"
+        if not self.clock.synchronised:
+            return SPEEDS, "step count not known (waiting for the heartbeat phase)"
+        for name in self.ids.values():
+            state = self.rx.states[name]
+            if state.valid(now_ns):
+                continue
+            if state.fault == "timeout":
+                gap = state.last_gap_ns / 1e9
+                return name, (f"timed out (no frame for {gap * 1e3:.0f} ms, {TIMEOUT_CYCLES} "
+                              f"cycles allowed; last valid at {t - gap:.3f} s)")
+            return name, f"not valid ({state.fault or 'no frame yet'}: recovering)"
+        return SPEEDS, "not valid"
+
+    def _close_lap(self, t: float) -> None:
+        safe, told = self.guard.safe_entries, sum(self.io.event_log.counts.values())
+        self.laps.close(t, lateness=self.timing.close_window(),
+                        safe_entries=safe - self._lap_marks[0], events=told - self._lap_marks[1],
+                        aborts=self.ecu.modes.aborts)
+        self._lap_marks = (safe, told)
 
     def _idle_frames(self) -> None:
         """Realtime: cyclic frames on the wall clock. Lockstep: heartbeats until the first step."""
@@ -180,16 +323,24 @@ class EcuNode:
     def _send_heartbeat(self) -> None:
         self.tx.send("ECU_Heartbeat", heartbeat(self.io.dbc))
 
+    @property
+    def ended_in_safe_state(self) -> bool:
+        return not self.guard.usable
+
     def summary(self, clock: str, case: str) -> dict[str, Any]:
-        timing = self.timing.summary()
-        timing["response_p99_us"] = timing["lateness_p99_us"]
+        timing: dict[str, Any] = dict(self.timing.summary())
+        timing.update(response_p99_us=timing["lateness_p99_us"], wall_s=self.wall.seconds())
         return {"node": "ecu", "clock": clock, "case": case, "control_steps": self.k + 1,
-                "timing": timing,
+                "wall_s": self.wall.seconds(), "timing": timing,
+                "ended_in_safe_state": self.ended_in_safe_state, "laps": self.laps.summary(),
                 "bus": {**self.tx.summary(),
+                        "sent_before_peer": self.sent_before_peer or {},
+                        "sent_before_last_step": self.sent_before_last or {},
                         "receive_errors": dict(self.io.inbox.errors),
                         **self.rx.summary(self.now_ns)},
                 "safety": {**self.guard.summary(), "clock_resyncs": self.clock.resyncs,
                            "stale_steps": self.stale_steps, "lost_sync": self.clock.lost_sync,
                            "synchronised": self.clock.synchronised,
                            "dbc_identity": self.identity.summary()},
-                "faults": dict(self.hook.counts) if self.hook else None}
+                "faults": {**self.hook.counts, "by_message": self.hook.by_message}
+                if self.hook else None}

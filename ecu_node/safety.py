@@ -181,6 +181,7 @@ class EcuGuard:
         self.mismatch = False
         self.safe_entries = 0
         self.resyncs: dict[str, int] = {}
+        self.resumed_in: Mode | None = None  # the mode of the last re-synchronisation
         self._ever_usable = False
 
     def step(self, seen: Mapping[str, float], usable: bool, mismatch: bool,
@@ -189,7 +190,7 @@ class EcuGuard:
         self.mismatch = mismatch
         ok = usable and not mismatch
         if ok and not self.usable and self._ever_usable:
-            mode = resync_mode(self.ecu, seen, t, self.clutch_locked)
+            mode = self.resumed_in = resync_mode(self.ecu, seen, t, self.clutch_locked)
             self.resyncs[mode.name] = self.resyncs.get(mode.name, 0) + 1
         if not ok and self.usable:
             self.safe_entries += 1

@@ -8,7 +8,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from hevhil.runtime.node_cli import EXIT_OK, main_guard, node_parser
+from hevhil.runtime.node_cli import main_guard, node_parser
 from hevhil.runtime.nodes import duration_s, run_to_summary, start, timing_line
 from plant_node.node import NODE, PlantNode
 
@@ -17,17 +17,16 @@ log = logging.getLogger("plant_node")
 
 def _run(args: argparse.Namespace) -> int:
     started = start(args, NODE)
-    node = PlantNode(started, args.peer_timeout)
     n_control = started.timing.control_steps(duration_s(args, started.config))
+    node = PlantNode(started, args.peer_timeout, n_control)
     loop = node.run_lockstep if args.clock == "lockstep" else node.run_realtime
 
     def report(summary: dict[str, Any]) -> None:
-        log.info("%d steps in %.2f s; %s", node.steps_done, node.wall_s,
+        log.info("%d steps in %.2f s; %s", node.steps_done, summary["wall_s"],
                  timing_line(summary["timing"]))
 
-    run_to_summary(started, lambda: loop(n_control), lambda: node.summary(args.clock, args.case),
-                   args.summary, report)
-    return EXIT_OK
+    return run_to_summary(started, lambda: loop(n_control),
+                          lambda: node.summary(args.clock, args.case), args.summary, report)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -15,7 +15,9 @@
 The safe command (every ECU_Command signal at zero but DriveMode, which is the DBC's SAFE) is
 built by the node from the DBC (`hevhil.runtime.nodes.safe_command`).
 
-CommandTimeout (PLANT_Status) is set in HOLD, SAFE and NONE. When valid commands return the
+CommandTimeout (PLANT_Status) is set in HOLD, SAFE and NONE. SAFE is left only for a valid
+command: frames that arrive while the receiver recovers (3 good frames) keep it SAFE rather
+than bring back the command held from before the outage. When valid commands return the
 guard goes back to NORMAL at once: the ECU re-synchronises and its commands start from its own
 safe values, so there is no step to smooth here. Each entry into SAFE is booked with the time
 since the last valid frame, which the node reports (`latencies_ms`).
@@ -76,7 +78,8 @@ class CommandGuard:
         elif self._held is None and not refuse:
             self._enter(GuardState.NONE, age)
             self._out = dict(self.safe)
-        elif not refuse and self._held is not None and age is not None and age < self.hold_ns:
+        elif not refuse and self._held is not None and age is not None and age < self.hold_ns \
+                and self.state is not GuardState.SAFE:
             self._enter(GuardState.HOLD, age)
             self._out = dict(self._held)
         else:

@@ -20,13 +20,17 @@ guarantees after a kill:
   at the end of the file is the killed writer's: `read_log` stops there and says so.
 
 Anything else that cannot be read is a corrupt log: `read_log` raises a LogError naming the
-file, where it went bad (line, or byte offset) and how many frames it read before. (In an
-.asc, python-can's reader skips lines it does not know, comments and events among them.)
+file, where it went bad (line, or byte offset) and how many frames it read before. Lines
+python-can's readers pass over silently (an .asc line damaged so it no longer looks like a
+frame, an empty line in a .log) are counted and said in one warning line with the first one's
+number, unless they are the header, the trigger block or a comment.
 
 Beside the log, `FILE.json` (e.g. `run.log.json`) records what made it: the case, the resolved
 configuration, the DBC and its hash, the bus and the program versions. It is written when the
-log opens, so a killed run still has it. Flushing hands data to the kernel; surviving a power
-cut would need fsync, which we do not pay for at 1.5 kHz.
+log opens, so a killed run still has it; when the log closes, its "ended" record is added
+(`finish_sidecar`: the exit status, whether the run ended in a safe state, its events): a
+sidecar without one is a writer that was killed. Flushing hands data to the kernel;
+surviving a power cut would need fsync, which we do not pay for at 1.5 kHz.
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ import json
 import logging
 import os
 import queue
+import re
 import threading
 import time
 from collections.abc import Iterable, Iterator, Mapping
@@ -177,6 +182,22 @@ def write_sidecar(path: Path | str, *, case: str | None = None, config: Any = No
     return target
 
 
+def finish_sidecar(path: Path | str, **ended: Any) -> None:
+    """Add how the run ended (`ended`: exit status, safe state, ...) to `path`.json, once the
+    log is closed. Written whole to a new file, then renamed over the old one, so a kill in
+    between leaves the start-up sidecar, never half of one; a sidecar that cannot be read or
+    written is said in one line (the log itself is fine)."""
+    target = sidecar_path(path)
+    try:
+        info = json.loads(target.read_text(encoding="utf-8"))
+        info["ended"] = {"ended_utc": datetime.datetime.now(datetime.UTC).isoformat(), **ended}
+        partial = target.with_name(target.name + ".partial")
+        partial.write_text(json.dumps(info, indent=2, default=str) + "\n", encoding="utf-8")
+        partial.replace(target)
+    except (OSError, ValueError) as exc:
+        log.warning("%s: cannot record how the run ended: %s", target, exc)
+
+
 def open_log(path: Path | str, **sidecar: Any) -> Recorder:
     """A started Recorder on `path` with its JSON sidecar written (see `write_sidecar`)."""
     recorder = Recorder(path)
@@ -202,9 +223,12 @@ def add_log_argument(parser: AddsArguments) -> None:
 
 
 def read_log(path: Path | str) -> Iterator[can.Message]:
-    """The frames of a log, in file order. A record cut short at the very end (a killed
-    writer's) ends it, with a line saying so; a corrupt record anywhere else is a LogError
-    naming the file, the place and the frames read before it."""
+    """The frames of a log, in file order, read as they are needed (an hour's log is not
+    held in memory). A record cut short at the very end (a killed writer's) ends it, with a
+    line saying so; a record that cannot be read anywhere else is a LogError naming the file,
+    the place and the frames read before it; a line python-can's reader passes over that is
+    neither a frame nor a header (an .asc frame line damaged past recognition, an empty
+    line) is counted and said in one warning line once the log is read."""
     path = Path(path)
     if path.suffix.lower() not in FORMATS:
         raise LogError(f"{path}: unknown log format {path.suffix!r} "
@@ -218,40 +242,73 @@ def read_log(path: Path | str) -> Iterator[can.Message]:
 
 
 class _Lines:
-    """Text lines handed to a python-can reader as a file is (one iterator, however often
-    the reader starts a loop over it), counted for the error's line number."""
+    """A text log's lines handed to a python-can reader as a file is (one iterator, however
+    often the reader starts a loop over it), read as they are needed, counted for the error's
+    line number. A last line without its newline (a killed writer's) is held back and
+    dropped. The lines taken since the last frame are kept (`taken`), so the lines a reader
+    passed over without a frame can be named."""
 
-    def __init__(self, lines: Iterable[str]) -> None:
-        self._lines, self.number = iter(lines), 0
+    def __init__(self, text: Iterable[str], path: Path) -> None:
+        self._lines, self.number, self.path = iter(text), 0, path
+        self._next: str | None = next(self._lines, None)
+        self.taken: list[tuple[int, str]] = []
 
     def __iter__(self) -> _Lines:
         return self
 
     def __next__(self) -> str:
-        line = next(self._lines)
+        line = self._next
+        if line is None:
+            raise StopIteration
+        self._next = next(self._lines, None)
+        if self._next is None and not line.endswith("\n"):
+            log.info("%s: the last line is cut short (a writer stopped mid-line): ignored",
+                     self.path)
+            self._next = None
+            raise StopIteration
         self.number += 1
+        self.taken.append((self.number, line))
         return line
 
     def close(self) -> None:
         pass
 
 
+# Lines of a log that are no frame and mean none was lost: python-can's ASC header and
+# trigger block (the writer's own) and comments.
+_NO_FRAME = ("date ", "base ", "internal events logged", "no internal events logged", "//",
+             "Begin Triggerblock", "End TriggerBlock")
+_NO_FRAME_EVENT = re.compile(r"^\d+\.\d+\s+Start of measurement")
+
+
+def _passed_over(taken: list[tuple[int, str]], skipped: list[tuple[int, str]]) -> None:
+    """Book the lines a reader passed over without a frame, but those that carry none (an
+    empty line is booked: no writer of ours writes one, so it may be a frame wiped out)."""
+    for number, line in taken:
+        text = line.strip()
+        if not text.startswith(_NO_FRAME) and not _NO_FRAME_EVENT.match(text):
+            skipped.append((number, text))
+
+
 def _read_text(path: Path) -> Iterator[can.Message]:
-    with path.open(encoding="utf-8", errors="replace") as text:
-        lines = text.read().splitlines(keepends=True)
-    if lines and not lines[-1].endswith("\n"):
-        lines.pop()  # the writer was killed mid-line
-        log.info("%s: the last line is cut short (a writer stopped mid-line): ignored", path)
-    counted = _Lines(lines)
     reader = can.CanutilsLogReader if path.suffix.lower() == ".log" else can.ASCReader
-    frames = 0
-    try:
-        for msg in reader(counted):  # type: ignore[arg-type]
-            frames += 1
-            yield msg
-    except (ValueError, IndexError) as exc:
-        raise LogError(f"{path}: line {counted.number}: not a frame ({exc}); "
-                       f"{frames} frames read before it") from None
+    frames, skipped = 0, list[tuple[int, str]]()
+    with path.open(encoding="utf-8", errors="replace") as text:
+        counted = _Lines(text, path)
+        try:
+            for msg in reader(counted):  # type: ignore[arg-type]
+                _passed_over(counted.taken[:-1], skipped)  # the last line is this frame's
+                counted.taken.clear()
+                frames += 1
+                yield msg
+        except (ValueError, IndexError) as exc:
+            raise LogError(f"{path}: line {counted.number}: not a frame ({exc}); "
+                           f"{frames} frames read before it") from None
+        _passed_over(counted.taken, skipped)
+    if skipped:
+        number, line = skipped[0]
+        log.warning("%s: %d line(s) that are no frame skipped, the first at line %d (%.40r); "
+                    "%d frames read", path, len(skipped), number, line, frames)
 
 
 def _read_blf(path: Path) -> Iterator[can.Message]:

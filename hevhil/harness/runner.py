@@ -2,13 +2,17 @@
 
 The runner starts `python -m ecu_node` then `python -m plant_node` in one process group of
 their own (`hevhil.harness.supervisor`), relays their output to stderr (stdout stays for --json),
-watches both, and collects their JSON summaries into one. Both nodes get every flag of the
-run as it was typed: `hevhil run` takes the nodes' own parent parser (`node_cli.node_flags`)
-and forwards all but its own few flags (--timeout, --json, --log), so a node flag added there
-needs nothing here. With no bus flags and no CAN_INTERFACE/CAN_CHANNEL, a udp_multicast run
-gets a free port of its own so parallel runs on one host cannot cross-talk. A node that fails
-or dies stops the other and the run exits 1; Ctrl-C or SIGTERM stops both (SIGTERM to the
-group, SIGKILL after a grace period).
+watches both, and collects their JSON summaries into one, their events merged in time order.
+Both nodes get every flag of the run as it was typed: `hevhil run` takes the nodes' own parent
+parser (`node_cli.node_flags`) and forwards all but its own few flags (--timeout, --json,
+--summary, --log), so a node flag added here needs nothing here. With no bus flags and no
+CAN_INTERFACE/CAN_CHANNEL, a udp_multicast run gets a free port of its own so parallel runs on
+one host cannot cross-talk.
+
+Its exit status is the nodes' (node_cli): 0 done, 3 done in a safe state (either node), 1 a
+node failed or died (the other is stopped), 2 bad input; SIGINT or SIGTERM stops both (SIGTERM
+to the group, SIGKILL after a grace period), prints the summary they wrote and exits 130 or
+143.
 """
 
 from __future__ import annotations
@@ -21,17 +25,19 @@ import os
 import signal
 import sys
 import tempfile
+import threading
 from collections.abc import Sequence
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 from hevhil.canio import bus as hbus
 from hevhil.canio.recording import add_log_argument
 from hevhil.harness.supervisor import Group, module_argv
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
-from hevhil.runtime.node_cli import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, Stopped, seconds
+from hevhil.runtime import stop
+from hevhil.runtime.node_cli import EXIT_FAILED, EXIT_OK, EXIT_SAFE_STATE, seconds
 from hevhil.runtime.nodes import jsonable, timing_line
+from hevhil.runtime.stop import Stopped
 
 NODES = ("ecu_node", "plant_node")  # in start order: the ECU first, it answers the plant
 METRIC_KEYS = ("friction_loss_kj", "max_jerk", "max_velocity_error_pct", "slip_start_s",
@@ -46,6 +52,8 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     own.add_argument("--timeout", type=seconds, metavar="S",
                      help="stop the run after this wall time (default: 120 + 20 x duration)")
     own.add_argument("--json", action="store_true", help="print one JSON object at the end")
+    own.add_argument("--summary", type=Path, metavar="FILE",
+                     help="write that JSON object to FILE as well")
     add_log_argument(own)
 
 
@@ -76,55 +84,64 @@ def run_bus_line(args: argparse.Namespace, port: int | None) -> str:
     return hbus.describe(config) + private
 
 
+_RELAYED = threading.Lock()
+
+
 def _relay(line: str) -> None:
-    """A node's line, as the node wrote it (it names itself)."""
-    print(line, file=sys.stderr, flush=True)
+    """A node's line, as the node wrote it (it names itself): whole, though both nodes' lines
+    come from two reader threads."""
+    with _RELAYED:
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
 
 
-def run(args: argparse.Namespace, tokens: Sequence[str]) -> int:
+def run(args: argparse.Namespace, tokens: Sequence[str], duration_s: float | None = None) -> int:
     """Start both nodes with `tokens` (the run's flags as typed), wait for them, print one
-    summary; non-zero if a node failed."""
+    summary (also when stopped, or when a node failed: what the nodes wrote); the exit
+    status as the module docstring says."""
     port = private_port(args)
     node_argv = forwarded(tokens, port)
     log.info("%s", run_bus_line(args, port))
-    previous = signal.signal(signal.SIGTERM, _raise_stopped)
     group = Group()
-    with tempfile.TemporaryDirectory(prefix="hevhil-run-") as folder:
+    with stop.taken() as request, tempfile.TemporaryDirectory(prefix="hevhil-run-") as folder:
         summaries = {name: Path(folder) / f"{name}.json" for name in NODES}
         try:
             for name, path in summaries.items():
                 recorded = ["--log", str(args.log)] if name == "plant_node" and args.log else []
                 group.start(name, module_argv(name, *node_argv, "--summary", str(path),
                                               *recorded), on_line=_relay)
-            status = _watch(group, _timeout(args))
-        except (KeyboardInterrupt, Stopped):
-            log.info("interrupted, stopping both nodes")
-            status = EXIT_INTERRUPTED
+            status = _watch(group, _timeout(args, duration_s), request.check)
+        except Stopped as exc:
+            log.info("stopped by %s, stopping both nodes", exc.name)
+            status = exc.status
         finally:
             group.stop()
-            signal.signal(signal.SIGTERM, previous)
-        if status != EXIT_OK:
-            return status
-        result = combine(args.case, {n: _read(p) for n, p in summaries.items()})
-    print(json.dumps(jsonable(result), indent=2) if args.json else render(result))
-    return EXIT_OK
+        found = {n: _read(p) for n, p in summaries.items() if p.is_file()}
+    if not found:
+        return status
+    result = combine(args.case, found)
+    result["exit_status"] = status
+    text = json.dumps(jsonable(result), indent=2)
+    if args.summary is not None:
+        args.summary.write_text(text + "\n", encoding="utf-8")
+    print(text if args.json else render(result))
+    return status
 
 
-def _raise_stopped(signum: int, _frame: FrameType | None) -> None:
-    raise Stopped(signal.Signals(signum).name)
-
-
-def _timeout(args: argparse.Namespace) -> float:
+def _timeout(args: argparse.Namespace, duration_s: float | None) -> float:
     if args.timeout is not None:
         return float(args.timeout)
-    return 120.0 + 20.0 * (args.duration if args.duration is not None else 30.0)
+    return 120.0 + 20.0 * (duration_s or args.duration or 30.0)
 
 
-def _watch(group: Group, timeout_s: float) -> int:
-    outcome = group.watch(timeout_s)
+def _watch(group: Group, timeout_s: float, on_poll: Any) -> int:
+    """Wait for both nodes; a node that ended in its safe state (3) is done, not failed."""
+    ended = (EXIT_OK, EXIT_SAFE_STATE)
+    outcome = group.watch(timeout_s, on_poll, ok=ended)
     if outcome == "done":
-        return EXIT_OK
-    failure = group.failed()
+        codes = [child.poll() for child in group.children.values()]
+        return EXIT_SAFE_STATE if EXIT_SAFE_STATE in codes else EXIT_OK
+    failure = group.failed(ended)
     if failure is not None:
         name, code = failure
         how = f"was killed by {signal.Signals(-code).name}" if code < 0 else \
@@ -141,18 +158,28 @@ def _read(path: Path) -> dict[str, Any]:
 
 def combine(case: str, summaries: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """One result: the keys of `hevhil simulate --json`, then each node's timing, bus counters,
-    safety record and in-line fault counts."""
-    plant, ecu = summaries["plant_node"], summaries["ecu_node"]
-    return {"case": case, **plant.get("metrics", {}), "clock": plant["clock"],
+    safety record, in-line fault counts, laps, and both nodes' events in time order. A node
+    that left no summary (it was killed) is missing from it."""
+    plant, ecu = summaries.get("plant_node", {}), summaries.get("ecu_node", {})
+    events = sorted([*plant.get("events", []), *ecu.get("events", [])],
+                    key=lambda e: e.get("wall_utc") or "")
+    return {"case": case, **plant.get("metrics", {}), "clock": plant.get("clock"),
             "tracking": plant.get("tracking", {}), "plant_final": plant.get("final", {}),
-            "plant_timing": plant["timing"],
-            "ecu_timing": ecu["timing"], "plant_bus": plant["bus"], "ecu_bus": ecu["bus"],
+            "plant_timing": plant.get("timing"), "ecu_timing": ecu.get("timing"),
+            "plant_bus": plant.get("bus"), "ecu_bus": ecu.get("bus"),
             "plant_safety": plant.get("safety"), "ecu_safety": ecu.get("safety"),
-            "plant_faults": plant.get("faults"), "ecu_faults": ecu.get("faults")}
+            "plant_faults": plant.get("faults"), "ecu_faults": ecu.get("faults"),
+            "plant_laps": plant.get("laps"), "ecu_laps": ecu.get("laps"),
+            "plant_steps": plant.get("plant_steps"), "ecu_control_steps": ecu.get("control_steps"),
+            "ended_in_safe_state": {node: s.get("ended_in_safe_state")
+                                    for node, s in (("plant", plant), ("ecu", ecu)) if s},
+            "events": events,
+            "event_counts": {node: s.get("event_counts", {})
+                             for node, s in (("plant", plant), ("ecu", ecu)) if s}}
 
 
 def render(result: dict[str, Any]) -> str:
-    """The human summary: the metrics, then each node's timing on one line."""
+    """The human summary: the metrics, each node's timing and safety, events, laps."""
     lines = [f"hevhil run: case {result['case']}, {result['clock']} clock"]
     for key in METRIC_KEYS:
         value = result.get(key)
@@ -163,15 +190,43 @@ def render(result: dict[str, Any]) -> str:
         lines.append(f"  {'max_speed_error_kmh':<24} {track['max_speed_error_kmh']:.3g}")
     went_safe = False
     for node in ("plant", "ecu"):
+        if result.get(f"{node}_timing") is None:
+            lines.append(f"  {node}: no summary (the node did not write one)")
+            continue
         lines.append(f"  {node} timing: {timing_line(result[f'{node}_timing'])}")
         entries = (result.get(f"{node}_safety") or {}).get("safe_entries")
         if entries:
             lines.append(f"  {node} safety: entered its safe state {entries} time(s)")
             went_safe = True
+        if (result.get("ended_in_safe_state") or {}).get(node):
+            lines.append(f"  {node} safety: ENDED IN ITS SAFE STATE")
+    lines.extend(_events_lines(result))
+    lines.extend(_laps_lines(result))
     overran = any((result.get(f"{node}_timing") or {}).get("overruns") for node in ("plant", "ecu"))
     if went_safe and overran and result.get("clock") == "realtime":
         period_ms = result["ecu_timing"]["period_us"] / 1000  # the ECU's: the control period
         lines.append(f"  (a node missed the other's frames for {TIMEOUT_CYCLES} cycles: this "
                      f"host did not keep the {period_ms:g} ms loop, see the overruns; --clock "
                      "lockstep gives the figures without wall-clock timing)")
+    status = result.get("exit_status")
+    if status not in (None, EXIT_OK):
+        lines.append(f"  exit status {status}")
     return "\n".join(lines)
+
+
+def _events_lines(result: dict[str, Any]) -> list[str]:
+    counts = result.get("event_counts") or {}
+    told = [f"{node} " + ", ".join(f"{kind} {n}" for kind, n in kinds.items())
+            for node, kinds in counts.items() if kinds]
+    return [f"  events: {'; '.join(told)}"] if told else []
+
+
+def _laps_lines(result: dict[str, Any]) -> list[str]:
+    laps = (result.get("plant_laps") or {}).get("laps") or []
+    if len(laps) < 2:
+        return []
+    worst = max((lap.get("lateness") or {}).get("lateness_max_us", 0) for lap in laps)
+    start, end = (result["plant_laps"].get(k) for k in ("rss_start_kib", "rss_end_kib"))
+    memory = f", RSS {start / 1024:.1f} -> {end / 1024:.1f} MiB" if start and end else ""
+    return [f"  laps: {len(laps)} of {result['plant_laps']['lap_s']:g} s, worst step "
+            f"{worst / 1e3:.1f} ms late{memory}"]

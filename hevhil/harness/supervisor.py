@@ -18,7 +18,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -211,27 +211,27 @@ class Group:
         self.children[name] = child
         return child
 
-    def failed(self) -> tuple[str, int] | None:
-        """The first child that exited non-zero, with its status."""
+    def failed(self, ok: Collection[int] = (0,)) -> tuple[str, int] | None:
+        """The first child that exited with a status not in `ok`, with its status."""
         for name, child in self.children.items():
             code = child.poll()
-            if code not in (None, 0):
-                assert code is not None
+            if code is not None and code not in ok:
                 return name, code
         return None
 
-    def done(self) -> bool:
-        return all(child.poll() == 0 for child in self.children.values())
+    def done(self, ok: Collection[int] = (0,)) -> bool:
+        return all(child.poll() in ok for child in self.children.values())
 
-    def watch(self, timeout_s: float, on_poll: Callable[[], None] = lambda: None) -> str:
-        """Wait until every child exited 0 ('done'), one failed ('failed') or `timeout_s`
-        passed ('timeout'), calling `on_poll` at each look."""
+    def watch(self, timeout_s: float, on_poll: Callable[[], None] = lambda: None,
+              ok: Collection[int] = (0,)) -> str:
+        """Wait until every child exited with a status in `ok` ('done'), one with another
+        ('failed') or `timeout_s` passed ('timeout'), calling `on_poll` at each look."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             on_poll()
-            if self.failed() is not None:
+            if self.failed(ok) is not None:
                 return "failed"
-            if self.done():
+            if self.done(ok):
                 return "done"
             time.sleep(POLL_S)  # polling exit statuses, not waiting on a result
         return "timeout"

@@ -16,6 +16,11 @@ tests are deterministic), the last alive counter, a good-frame streak and counte
   consecutive used frames. A frame rejected for CRC, DLC or range breaks that streak but on its
   own does not invalidate fresh data: the last good value is held and the timeout decides.
   At start-up the first good frame is enough (there is nothing to recover from).
+
+For whoever watches the state (the node runtime's event watch, `hevhil.runtime.watch`):
+`received` counts every frame judged, `incidents` grows with every rejected or unused frame,
+timeout and recovery (so a watch polled every step compares one number), `fault` names the
+fault a message is recovering from, and `last_gap_ns` is the silence the last used frame ended.
 """
 
 from __future__ import annotations
@@ -59,6 +64,10 @@ class MessageState:
     last_counter: int | None = None
     last_good_ns: int | None = None
     max_gap_ns: int = 0
+    last_gap_ns: int = 0
+    received: int = 0  # frames judged: used, unused or rejected
+    incidents: int = 0  # grows with each rejected or unused frame, timeout and recovery
+    fault: str | None = None  # "timeout" or "wrong_sequence" while not valid because of it
     _streak: int = 0
     _faulted: bool = False  # a timeout or WRONGSEQUENCE happened and recovery is pending
     _timed_out: bool = False
@@ -70,14 +79,17 @@ class MessageState:
     def on_frame(self, counter: int, now_ns: int) -> CounterCheck:
         """Check a CRC-correct, well-formed frame's counter; update state. Returns the outcome."""
         self._check_timeout(now_ns)
+        self.received += 1
         outcome = self._compare(counter)
         self.counts[outcome.value] += 1
+        if not outcome.used:
+            self.incidents += 1
         if outcome is CounterCheck.LOST and self.last_counter is not None:
             self.counts["frames_lost"] += (counter - self.last_counter) % self.counter_modulo - 1
         if outcome is not CounterCheck.REPEATED:
             self.last_counter = counter
         if outcome is CounterCheck.WRONG_SEQUENCE:
-            self._fault("wrong_sequence_fault")
+            self._fault("wrong_sequence")
         elif outcome.used:
             self._accept(now_ns)
         return outcome
@@ -85,6 +97,8 @@ class MessageState:
     def on_reject(self, kind: str, now_ns: int) -> None:
         """A frame of this message failed a check (crc, dlc, range, value_table)."""
         self._check_timeout(now_ns)
+        self.received += 1
+        self.incidents += 1
         self.counts[kind] += 1
         self._streak = 0
 
@@ -100,7 +114,7 @@ class MessageState:
     def summary(self, now_ns: int) -> dict[str, object]:
         """Counters and state for reports (JSON-friendly)."""
         return {"valid": self.valid(now_ns), "max_gap_ms": self.max_gap_ns / 1e6,
-                **dict(sorted(self.counts.items()))}
+                "received": self.received, **dict(sorted(self.counts.items()))}
 
     def _compare(self, counter: int) -> CounterCheck:
         if self.last_counter is None:
@@ -116,17 +130,20 @@ class MessageState:
 
     def _accept(self, now_ns: int) -> None:
         if self.last_good_ns is not None:
-            self.max_gap_ns = max(self.max_gap_ns, now_ns - self.last_good_ns)
+            self.last_gap_ns = now_ns - self.last_good_ns
+            self.max_gap_ns = max(self.max_gap_ns, self.last_gap_ns)
         self.last_good_ns = now_ns
         self._timed_out = False
         self._streak += 1
         if self._faulted and self._streak >= self.recovery_frames:
-            self._faulted = False
+            self._faulted, self.fault = False, None
             self.counts["recovered"] += 1
+            self.incidents += 1
 
     def _fault(self, kind: str) -> None:
-        self.counts[kind] += 1
-        self._faulted = True
+        self.counts["wrong_sequence_fault" if kind == "wrong_sequence" else kind] += 1
+        self._faulted, self.fault = True, kind
+        self.incidents += 1
         self._streak = 0
 
     def _check_timeout(self, now_ns: int) -> None:

@@ -6,7 +6,8 @@ because a sleep's wake-up is only as precise as the kernel's timer slack. A step
 a full period or more late is an overrun; the pacer does not skip deadlines, it runs the
 late steps back to back so simulated time stays on the grid, and counts them.
 
-`LatenessStats` is pure (times are passed in) so it is unit-tested without a clock.
+`LatenessStats` is pure (times are passed in) so it is unit-tested without a clock; its
+memory stays bounded over an hour's run (raw samples up to a cap, then 1 us bins).
 `realtime_setup()` asks for SCHED_FIFO and a 1 ns timer slack and reports in one line what
 it got; neither is required (an unprivileged container gets neither).
 """
@@ -23,42 +24,89 @@ from collections.abc import Callable
 PR_SET_TIMERSLACK = 29  # linux/prctl.h
 DEFAULT_SPIN_NS = 200_000
 FIFO_PRIORITY = 10  # low among RT priorities: above normal tasks, below kernel IRQ threads
+KEEP_SAMPLES = 120_000  # raw lateness samples kept (2 min at 1 kHz, 960 kB); then 1 us bins
 
 
 class LatenessStats:
-    """Lateness of each step start against its deadline, in ns; overruns counted."""
+    """Lateness of each step start against its deadline, in ns; overruns counted.
 
-    def __init__(self, period_ns: int) -> None:
+    Memory stays bounded however long the run: the first `keep` samples are kept as they are
+    (percentiles exact while the run has no more), and every sample goes into 1 us bins, for
+    the whole run and for the present window (a lap: `close_window()` gives its figures and
+    starts the next). Beyond `keep` samples the percentiles come from the bins, to the us."""
+
+    def __init__(self, period_ns: int, keep: int = KEEP_SAMPLES) -> None:
         self.period_ns = period_ns
+        self.keep = keep
         self.samples = array("q")
+        self.count = 0
         self.overruns = 0
+        self.max_ns = 0
+        self._bins: dict[int, int] = {}  # whole us -> samples, the whole run
+        self._window: dict[int, int] = {}  # the same, since the window began
+        self._window_max_ns = 0
+        self._window_overruns = 0
 
     def record(self, deadline_ns: int, started_ns: int) -> int:
         """Book one step that was due at `deadline_ns` and started at `started_ns`."""
         lateness = max(0, started_ns - deadline_ns)
-        self.samples.append(lateness)
+        self.count += 1
+        if self.count <= self.keep:
+            self.samples.append(lateness)
+        us = lateness // 1000
+        self._bins[us] = self._bins.get(us, 0) + 1
+        self._window[us] = self._window.get(us, 0) + 1
+        if lateness > self.max_ns:
+            self.max_ns = lateness
+        if lateness > self._window_max_ns:
+            self._window_max_ns = lateness
         if lateness >= self.period_ns:
             self.overruns += 1
+            self._window_overruns += 1
         return lateness
 
     def percentile_ns(self, q: float) -> int:
         """Nearest-rank percentile (q in 0..100) of the lateness; 0 before any sample."""
-        if not self.samples:
+        if not self.count:
             return 0
-        ordered = sorted(self.samples)
-        rank = max(1, -(-len(ordered) * q // 100))  # ceil without floats' rounding surprises
-        return int(ordered[int(rank) - 1])
-
-    @property
-    def max_ns(self) -> int:
-        return max(self.samples, default=0)
+        if self.count == len(self.samples):
+            ordered = sorted(self.samples)
+            return int(ordered[_rank(len(ordered), q) - 1])
+        return _binned(self._bins, self.count, q)
 
     def summary(self) -> dict[str, float | int]:
         """JSON-friendly figures in microseconds."""
-        return {"steps": len(self.samples), "period_us": self.period_ns / 1e3,
+        return {"steps": self.count, "period_us": self.period_ns / 1e3,
                 "lateness_p50_us": self.percentile_ns(50) / 1e3,
                 "lateness_p99_us": self.percentile_ns(99) / 1e3,
                 "lateness_max_us": self.max_ns / 1e3, "overruns": self.overruns}
+
+    def close_window(self) -> dict[str, float | int]:
+        """The figures since the last call (1 us bins; max exact), and a new window."""
+        count = sum(self._window.values())
+        figures = {"steps": count,
+                   "lateness_p50_us": float(_binned(self._window, count, 50) // 1000),
+                   "lateness_p99_us": float(_binned(self._window, count, 99) // 1000),
+                   "lateness_max_us": self._window_max_ns / 1e3,
+                   "overruns": self._window_overruns}
+        self._window, self._window_max_ns, self._window_overruns = {}, 0, 0
+        return figures
+
+
+def _rank(count: int, q: float) -> int:
+    return int(max(1, -(-count * q // 100)))  # ceil without floats' rounding surprises
+
+
+def _binned(bins: dict[int, int], count: int, q: float) -> int:
+    """Nearest-rank percentile in ns (the bin's lower edge) from 1 us bins; 0 if empty."""
+    if not count:
+        return 0
+    rank, seen = _rank(count, q), 0
+    for us in sorted(bins):
+        seen += bins[us]
+        if seen >= rank:
+            return us * 1000
+    return max(bins) * 1000
 
 
 class Pacer:

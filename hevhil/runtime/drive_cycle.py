@@ -1,5 +1,10 @@
 """The drive cycle: a piecewise-linear target speed, the one interpolator of the project.
 
+A run longer than the cycle repeats it: the cycle's last point ends a lap, and lap n's time
+is t - n * lap (`lap_time`, t itself computed from the integer step count by every caller, so
+the laps do not drift: the phase is exact to t's own rounding, 5e-13 s after an hour). A
+cycle repeated that way must end at the speed it starts with (`check_laps`, at start-up).
+
 The ECU's driver follows it (`target`: speed and slope in SI), the plant node and the
 in-process harness record it beside the run (`speed_kmh`), and a trace rebuilt from a log
 puts it on its time grid (`speeds_kmh`). Scalar look-ups use :mod:`bisect` on plain lists (a
@@ -11,17 +16,21 @@ point's value), so the scalar and the array forms agree to the bit.
 from __future__ import annotations
 
 import functools
+import math
 from bisect import bisect_right
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hevhil.errors import ConfigError
+
 KMH = 1.0 / 3.6  # m/s per km/h
 
 
 class DriveCycle:
-    """Target speed from ``(t [s], v [km/h])`` points, linear in between, held at the ends."""
+    """Target speed from ``(t [s], v [km/h])`` points, linear in between, held before the
+    first; after the last point the cycle repeats (one lap is the last point's time)."""
 
     def __init__(self, points: Sequence[Sequence[float]]) -> None:
         pts = np.asarray(points, dtype=float)
@@ -39,12 +48,31 @@ class DriveCycle:
         """The speed at the first point [km/h] (where a run starts)."""
         return self._v_kmh[0]
 
+    @property
+    def lap_s(self) -> float:
+        """One lap: the time of the last point."""
+        return self._t[-1]
+
+    def lap_time(self, t: float) -> float:
+        """The time within its lap of run time t, in (0, lap] after the first lap starts
+        (the end of a lap is its last point, not the next lap's first)."""
+        lap = self._t[-1]
+        if t <= lap:
+            return t
+        phase = math.fmod(t, lap)
+        return phase if phase > 0.0 else lap
+
+    def lap_of(self, t: float) -> int:
+        """The lap (0, 1, ...) run time t falls in (the end of a lap belongs to it)."""
+        return 0 if t <= self._t[-1] else math.ceil(t / self._t[-1]) - 1
+
     def _segment(self, t: float) -> int:
         """The index of the point at or before t: -1 before the first."""
         return bisect_right(self._t, t) - 1
 
     def target(self, t: float) -> tuple[float, float]:
         """Target ``(speed [m/s], acceleration [m/s^2])`` at time t (slope right-continuous)."""
+        t = self.lap_time(t)
         i = self._segment(t)
         if i < 0:
             return self._v[0], 0.0
@@ -62,6 +90,7 @@ class DriveCycle:
 
     def speed_kmh(self, t: float) -> float:
         """Target speed [km/h] at time t, as ``np.interp`` computes it."""
+        t = self.lap_time(t)
         i = self._segment(t)
         if i < 0:
             return self._v_kmh[0]
@@ -71,11 +100,39 @@ class DriveCycle:
 
     def speeds(self, t: ArrayLike) -> NDArray[np.float64]:
         """Target speeds [m/s] for an array of times."""
-        return np.asarray(np.interp(np.asarray(t, dtype=float), self._t, self._v))
+        return np.asarray(np.interp(self._lap_times(t), self._t, self._v))
 
     def speeds_kmh(self, t: ArrayLike) -> NDArray[np.float64]:
         """Target speeds [km/h] for an array of times."""
-        return np.asarray(np.interp(np.asarray(t, dtype=float), self._t, self._v_kmh))
+        return np.asarray(np.interp(self._lap_times(t), self._t, self._v_kmh))
+
+    def _lap_times(self, t: ArrayLike) -> NDArray[np.float64]:
+        times = np.asarray(t, dtype=float)
+        lap = self._t[-1]
+        phase = np.fmod(times, lap)
+        return np.where(times <= lap, times, np.where(phase > 0.0, phase, lap))
+
+
+def check_laps(points: Sequence[Sequence[float]], duration_s: float, step_s: float,
+               where: str) -> int:
+    """The laps a run of `duration_s` makes of the cycle through `points` (a partial lap
+    counts); ConfigError if it repeats a cycle that does not end where it starts, or whose
+    lap is not a whole number of `step_s` steps (the laps would drift against the steps)."""
+    cycle = DriveCycle(points)
+    laps = max(1, math.ceil(duration_s / cycle.lap_s - 1e-9))
+    if laps == 1:
+        return 1
+    first, last = cycle.speed_kmh(0.0), cycle.speed_kmh(cycle.lap_s)
+    if abs(first - last) > 1e-9:
+        raise ConfigError(f"{where}: drive_cycle: a run of {duration_s:g} s repeats the "
+                          f"{cycle.lap_s:g} s cycle, which ends at {last:g} km/h but starts at "
+                          f"{first:g} km/h: end it where it starts, or run at most "
+                          f"{cycle.lap_s:g} s")
+    steps = cycle.lap_s / step_s
+    if abs(steps - round(steps)) > 1e-6:
+        raise ConfigError(f"{where}: drive_cycle: its lap of {cycle.lap_s:g} s is not a whole "
+                          f"number of {step_s * 1e3:g} ms control steps")
+    return laps
 
 
 def _slopes(t: list[float], v: list[float]) -> list[float]:

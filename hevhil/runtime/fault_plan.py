@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import copy
 import random
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -231,16 +232,22 @@ class FaultHook:
     """The in-line steps of a plan for the frames one node receives, on its own time.
 
     `receive(msg, t_s)` returns the frames the node should decode now: none (dropped, or held
-    back), the frame (changed or not), and any held-back frames that are due.
+    back), the frame (changed or not), and any held-back frames that are due. `phase` maps
+    the run's time to the plan's (a long run's time in its lap: the plan is replayed every
+    lap); held-back frames fall due on the run's own time. `by_message` counts what was done
+    to each message's frames (a soak explains each lost frame by it).
     """
 
-    def __init__(self, plan: Plan, dbc: Dbc, node: str) -> None:
+    def __init__(self, plan: Plan, dbc: Dbc, node: str,
+                 phase: Callable[[float], float] | None = None) -> None:
         received = {m.frame_id for m in dbc.received_by(node)}
         self._steps = [(s, dbc.message(s.args["message"]).frame_id) for s in plan.steps
                        if dbc.message(s.args["message"]).frame_id in received]
         self._actions = StepActions(plan, dbc, on_bus=False)
+        self._phase = phase or (lambda t: t)
         self._late: list[tuple[int, can.Message]] = []  # (due in whole us, frame)
         self.counts: dict[str, int] = {}
+        self.by_message: dict[str, dict[str, int]] = {}
 
     def __bool__(self) -> bool:
         return bool(self._steps)
@@ -248,12 +255,15 @@ class FaultHook:
     def receive(self, msg: can.Message, t_s: float) -> list[can.Message]:
         out = self.due(t_s)
         frame: can.Message | None = msg
+        plan_t = self._phase(t_s)
         for step, frame_id in self._steps:
-            if frame is None or frame.arbitration_id != frame_id or not step.active(t_s):
+            if frame is None or frame.arbitration_id != frame_id or not step.active(plan_t):
                 continue
             effect = self._actions.apply(step, frame)
             if effect.count:
                 self.counts[effect.count] = self.counts.get(effect.count, 0) + 1
+                done = self.by_message.setdefault(step.args["message"], {})
+                done[effect.count] = done.get(effect.count, 0) + 1
             if effect.late is not None:
                 self._late.append((_us(t_s) + round(effect.delay_ms * 1000), effect.late))
             frame = effect.frame

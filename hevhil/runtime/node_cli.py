@@ -1,14 +1,21 @@
 """The command line both node processes share: their flags, and how a node's run ends.
 
 `node_flags()` is the parent parser of the flags of a run (python-can's bus flags from
-`hevhil.canio.bus`, then --clock, --case, --config, --dbc, --duration, --peer-timeout, --rejoin,
---faults, and -v/--quiet, --debug). `python -m plant_node`, `python -m ecu_node` and
-`hevhil run` all take it, so a flag added here reaches both nodes with no second copy.
+`hevhil.canio.bus`, then --clock, --case, --config, --dbc, --duration or --repeat,
+--peer-timeout, --rejoin, --faults, and -v/--quiet, --debug). `python -m plant_node`,
+`python -m ecu_node` and `hevhil run` all take it, so a flag added here reaches both nodes
+with no second copy.
 `node_parser` adds what belongs to one process (--summary, --log).
 
-`main_guard` parses, sets up the console (`hevhil.console`) and turns errors into one line
-and an exit status: a HevhilError at start-up is status 2, a peer lost mid-run 1, SIGTERM or
-Ctrl-C 130 (SIGTERM stops a node like Ctrl-C, so it still writes its summary).
+`main_guard` parses, sets up the console (`hevhil.console`), takes SIGTERM and SIGINT as
+requests to stop (`hevhil.runtime.stop`) and turns the end of a run into an exit status, the
+same for both nodes and `hevhil run` (README, "Exit statuses"):
+
+    0    the run ended as planned, neither node in its safe state
+    1    failed: the peer lost (at start-up, or mid-run in lockstep), a node died or hung
+    2    bad input, one line naming what and where (flags, configuration, DBC, plan, bus)
+    3    the run ended as planned, but in a safe state (its peer gone, or it refused it)
+    130  stopped by SIGINT (Ctrl-C), 143 by SIGTERM: 128 + the signal; summary and log written
 """
 
 from __future__ import annotations
@@ -19,7 +26,6 @@ import signal
 import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from types import FrameType
 from typing import NoReturn
 
 from hevhil import console
@@ -28,20 +34,19 @@ from hevhil.canio.recording import add_log_argument
 from hevhil.config.paths import default_config_dir
 from hevhil.errors import BusError, DbcError, HevhilError
 from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime import stop
+from hevhil.runtime.stop import Stopped
 
 CLOCKS = ("realtime", "lockstep")
 DEFAULT_CASE = "III"
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_SAFE_STATE = 0, 1, 2, 3
+EXIT_INTERRUPTED = 128 + signal.SIGINT  # Ctrl-C (and a KeyboardInterrupt)
 
 log = logging.getLogger(__name__)
 
 
 class PeerLost(BusError):
     """The other node went silent mid-run (exit status 1, not a usage error)."""
-
-
-class Stopped(Exception):
-    """SIGTERM or Ctrl-C: finish cleanly (close the bus, write the summary)."""
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -59,6 +64,18 @@ def seconds(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
     if not value > 0.0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"expected seconds > 0, got {text}")
+    return value
+
+
+def laps(text: str) -> int:
+    """An argparse type: a whole number of laps, 1 or more."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of laps, got {text!r}") \
+            from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected 1 lap or more, got {text}")
     return value
 
 
@@ -94,8 +111,13 @@ def node_flags() -> argparse.ArgumentParser:
                      help="folder with vehicle/scenario/controllers.yaml "
                           f"(default: {default_config_dir()})")
     run.add_argument("--dbc", type=Path, metavar="FILE", help="DBC file (default: the shipped one)")
-    run.add_argument("--duration", type=seconds, metavar="S",
-                     help="run length in seconds (default: the scenario's duration_s)")
+    length = run.add_mutually_exclusive_group()
+    length.add_argument("--duration", type=seconds, metavar="S",
+                        help="run length in seconds (default: the scenario's duration_s); "
+                             "past the drive cycle's end the cycle repeats")
+    length.add_argument("--repeat", type=laps, metavar="N",
+                        help="run N laps of the drive cycle (its last point ends a lap); the "
+                             "in-line fault plan is replayed every lap")
     run.add_argument("--peer-timeout", type=seconds, default=10.0, metavar="S",
                      help="wall-clock seconds to wait for the other node (start-up, lockstep "
                           "steps) before failing (default: %(default)s)")
@@ -117,10 +139,6 @@ def node_parser(prog: str, description: str) -> argparse.ArgumentParser:
     return parser
 
 
-def _raise_stopped(signum: int, _frame: FrameType | None) -> None:
-    raise Stopped(signal.Signals(signum).name)
-
-
 def _error_line(exc: Exception, args: argparse.Namespace) -> None:
     if getattr(args, "debug", False):
         traceback.print_exception(exc)
@@ -132,15 +150,18 @@ def main_guard(prog: str, body: Callable[[argparse.Namespace], int],
     """Parse, run `body`, and turn errors into one line and an exit status."""
     args = parser.parse_args(argv)
     console.setup(prog, console.verbosity(args))
-    signal.signal(signal.SIGTERM, _raise_stopped)
     try:
-        return body(args)
+        with stop.taken():
+            return body(args)
     except PeerLost as exc:
         _error_line(exc, args)
         return EXIT_FAILED
     except HevhilError as exc:
         _error_line(exc, args)
         return EXIT_USAGE
-    except (Stopped, KeyboardInterrupt):
-        log.info("stopped")
+    except Stopped as exc:
+        log.info("stopped by %s (exit status %d)", exc.name, exc.status)
+        return exc.status
+    except KeyboardInterrupt:
+        log.info("stopped by SIGINT (exit status %d)", EXIT_INTERRUPTED)
         return EXIT_INTERRUPTED

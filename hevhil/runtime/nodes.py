@@ -7,7 +7,10 @@
   how many plant steps one control step holds.
 - `Transmitter` encodes and sends one node's messages and counts what it sent or lost;
   `Cyclic` is a cyclic message's schedule; `DbcIdentity` compares the peer's DBC hash.
-- `run_to_summary` runs a loop and, however it ends, closes the bus and writes the summary.
+- `Started.events` is the node's event stream (`hevhil.runtime.events`): each event one
+  console line as it happens, and the list in the summary.
+- `run_to_summary` runs a loop and, however it ends, closes the bus and the log (its sidecar
+  says how the run ended) and writes the summary; it returns the exit status.
 """
 
 from __future__ import annotations
@@ -16,9 +19,10 @@ import argparse
 import json
 import logging
 import math
+import time
 from collections import Counter
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -26,14 +30,18 @@ import can
 
 from hevhil.canio import bus as hbus
 from hevhil.canio.inbox import BusReader
-from hevhil.canio.recording import Recorder, check_log_path, open_log
+from hevhil.canio.recording import Recorder, check_log_path, finish_sidecar, open_log
 from hevhil.config import Config, load_config
 from hevhil.config.paths import default_config_dir, shown
 from hevhil.errors import ConfigError, DbcError
 from hevhil.protocol.codec import Encoder
 from hevhil.protocol.dbc import Dbc, load_dbc
 from hevhil.runtime.clock import realtime_setup
+from hevhil.runtime.drive_cycle import DriveCycle, check_laps
+from hevhil.runtime.events import ConsoleSink, EventLog, Events, Kind
 from hevhil.runtime.fault_plan import Plan, load_plan
+from hevhil.runtime.node_cli import EXIT_OK, EXIT_SAFE_STATE
+from hevhil.runtime.stop import Stopped
 
 PLANT_PERIOD_NS = 1_000_000  # the plant model's integration step: the model's, not the DBC's
 FAULTS_FILE = "faults.yaml"  # optional in-line fault plan in a config folder
@@ -88,15 +96,19 @@ class Started:
     args: argparse.Namespace | None = None
     faults: Plan | None = None
     recorder: Recorder | None = None
+    events: Events = field(default_factory=lambda: Events("node"))
+    event_log: EventLog = field(default_factory=EventLog)
 
     @property
     def timing(self) -> LoopTiming:
         return LoopTiming.from_dbc(self.dbc)
 
-    def close(self) -> None:
+    def close(self, ended: Mapping[str, Any] | None = None) -> None:
+        """Close the bus and the log; the log's sidecar gets `ended` (how the run ended)."""
         self.bus.shutdown()
         if self.recorder is not None:
             self.recorder.stop()
+            finish_sidecar(self.recorder.path, frames=self.recorder.written, **(ended or {}))
 
     def record_sent(self, frame: can.Message) -> None:
         """Log a frame this node sent (a socketcan bus does not echo a node's own frames)."""
@@ -118,6 +130,7 @@ class Transmitter:
 
     def __init__(self, started: Started, node: str) -> None:
         self.io = started
+        self.events = started.events
         self.encoders = {m.name: Encoder(started.dbc, m.name) for m in started.dbc.sent_by(node)}
         self.sent: Counter[str] = Counter()
         self.errors: Counter[str] = Counter()
@@ -132,21 +145,25 @@ class Transmitter:
             self.errors[type(exc).__name__] += 1
             if not self.lost_in_outage:
                 self.outages += 1
-                self._say(f"cannot send {name}: {_reason(exc)} (counting until sends succeed)")
+                self._say(Kind.SEND_OUTAGE, name, f"cannot be sent: {_reason(exc)}",
+                          "frames counted as lost until sends succeed", failed=True)
             self.lost_in_outage += 1
             return
         self.sent[name] += 1
         self.io.record_sent(frame)
         if self.lost_in_outage:
-            self._say(f"sending again after {self.lost_in_outage} lost frames")
-            if self.outages == SAID_OUTAGES:
-                self._say("further send outages are only counted")
+            later = "; further send outages are only counted" if \
+                self.outages == SAID_OUTAGES else ""
+            self._say(Kind.SEND_RESUMED, name, f"sent again after {self.lost_in_outage} lost "
+                      f"frames{later}", failed=False)
             self.lost_in_outage = 0
 
-    def _say(self, line: str) -> None:
-        """A line for each of the first outages; after that they are only counted."""
+    def _say(self, kind: Kind, name: str, cause: str, action: str = "",
+             failed: bool | None = None) -> None:
+        """An event for each of the first outages; after that they are only counted (a
+        flapping link would flood the console)."""
         if self.outages <= SAID_OUTAGES:
-            log.warning("%s", line)
+            self.events.emit(kind, name, cause, action, failed=failed)
 
     def summary(self) -> dict[str, Any]:
         return {"sent": dict(self.sent), "send_errors": dict(self.errors),
@@ -164,6 +181,7 @@ def start(args: argparse.Namespace, node: str) -> Started:
     dbc.case_code(args.case)
     config = load_config(args.config or default_config_dir())
     faults = fault_plan(args, config, dbc)
+    run_laps(args, config, dbc, faults)
     log_path = check_log_path(args.log) if getattr(args, "log", None) else None
     priority = realtime_setup() if getattr(args, "clock", None) == "realtime" else None
     bus, description = hbus.open_bus(args, [m.frame_id for m in dbc.received_by(node)])
@@ -177,7 +195,17 @@ def start(args: argparse.Namespace, node: str) -> Started:
              shown(config.folder), args.case, args.clock)
     if faults is not None:
         log.info("in-line faults from %s: %d steps", faults.path, len(faults.steps))
-    return Started(dbc, config, bus, description, inbox, args, faults, recorder)
+    return Started(dbc, config, bus, description, inbox, args, faults, recorder,
+                   *node_events(node))
+
+
+def node_events(node: str) -> tuple[Events, EventLog]:
+    """A node's event stream with its two sinks: the console (the node's own logger) and
+    the summary's log."""
+    events, kept = Events(node.lower()), EventLog()
+    events.subscribe(ConsoleSink(logging.getLogger(f"{node.lower()}_node.events")))
+    events.subscribe(kept)
+    return events, kept
 
 
 def fault_plan(args: argparse.Namespace, config: Config, dbc: Dbc) -> Plan | None:
@@ -197,13 +225,14 @@ def fault_plan(args: argparse.Namespace, config: Config, dbc: Dbc) -> Plan | Non
 class DbcIdentity:
     """The DBC identity check: the peer's heartbeat DbcHash against our own.
 
-    `check(heartbeat)` takes the peer's last decoded heartbeat (or None) and says (logs) when
-    the verdict changes; `mismatch` gates actuation until a matching hash is seen.
+    `check(heartbeat)` takes the peer's last decoded heartbeat (or None) and tells an event
+    when the verdict changes; `mismatch` gates actuation until a matching hash is seen.
     """
 
-    def __init__(self, dbc: Dbc, peer_heartbeat: str) -> None:
+    def __init__(self, dbc: Dbc, peer_heartbeat: str, events: Events) -> None:
         self.own, self.peer_heartbeat = dbc.hash32, peer_heartbeat
         self.path = dbc.path
+        self.events = events
         self.mismatch = False
         self.peer_hash: int | None = None
 
@@ -211,12 +240,16 @@ class DbcIdentity:
         if heartbeat is None or int(heartbeat["DbcHash"]) == self.peer_hash:
             return
         self.peer_hash = int(heartbeat["DbcHash"])
-        was, self.mismatch = self.mismatch, self.peer_hash != self.own
+        self.mismatch = self.peer_hash != self.own
         if self.mismatch:
-            log.warning("DBC mismatch: %s DbcHash %08x != ours %08x (%s): refusing to actuate",
-                        self.peer_heartbeat, self.peer_hash, self.own, self.path)
-        elif was:
-            log.info("DBC identity confirmed (%08x)", self.own)
+            self.events.emit(Kind.DBC_MISMATCH, self.peer_heartbeat,
+                             f"DbcHash {self.peer_hash:08x} is not ours ({self.own:08x}, "
+                             f"{self.path}): another DBC", "refusing to actuate",
+                             conditions=("dbc_mismatch",), failed=True)
+        else:
+            self.events.emit(Kind.DBC_CONFIRMED, self.peer_heartbeat,
+                             f"DbcHash {self.own:08x} is ours: the same DBC",
+                             conditions=("dbc_mismatch",), failed=False)
 
     def summary(self) -> dict[str, object]:
         return {"own": f"{self.own:08x}", "mismatch": self.mismatch,
@@ -236,7 +269,56 @@ def safe_command(dbc: Dbc) -> dict[str, float]:
 
 
 def duration_s(args: argparse.Namespace, config: Config) -> float:
+    """The run's length: --duration, or --repeat laps of the drive cycle, or the scenario's."""
+    if getattr(args, "repeat", None):
+        return float(args.repeat * DriveCycle(config.scenario.drive_cycle).lap_s)
     return float(args.duration if args.duration is not None else config.scenario.duration_s)
+
+
+def run_laps(args: argparse.Namespace, config: Config, dbc: Dbc,
+             faults: Plan | None) -> int:
+    """How many laps of the drive cycle the run makes; ConfigError (one line, at start-up)
+    if it repeats a cycle that cannot be repeated, or a fault plan longer than a lap."""
+    where = str(Path(config.folder) / "scenario.yaml")
+    laps = check_laps(config.scenario.drive_cycle, duration_s(args, config),
+                      dbc.control_period_ns / 1e9, where)
+    lap_s = DriveCycle(config.scenario.drive_cycle).lap_s
+    if laps > 1 and faults is not None and faults.end > lap_s:
+        raise ConfigError(f"{faults.path}: the plan ends at {faults.end:g} s, after the "
+                          f"{lap_s:g} s lap it is replayed in (a run of {laps} laps)")
+    return laps
+
+
+class WallClock:
+    """The wall time of a node's loop, `with` it: from its start to its end however it ends
+    (a node stopped by a signal reports how long it ran), or to now while it runs; `on_end`
+    is called as the loop ends (the laps' last memory reading)."""
+
+    def __init__(self, on_end: Callable[[], None] = lambda: None) -> None:
+        self.start_ns: int | None = None
+        self.end_ns: int | None = None
+        self._from: int | None = None
+        self._on_end = on_end
+
+    def from_ns(self, start_ns: int) -> WallClock:
+        """Count from `start_ns` (a pacer's origin) rather than from entering."""
+        self._from = start_ns
+        return self
+
+    def __enter__(self) -> WallClock:
+        self.start_ns = self._from if self._from is not None else time.monotonic_ns()
+        self.end_ns = None
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.end_ns = time.monotonic_ns()
+        self._on_end()
+
+    def seconds(self) -> float:
+        if self.start_ns is None:
+            return 0.0
+        end = self.end_ns if self.end_ns is not None else time.monotonic_ns()
+        return (end - self.start_ns) / 1e9
 
 
 class Cyclic:
@@ -272,24 +354,43 @@ def write_summary(path: Path | None, summary: Mapping[str, Any]) -> None:
 
 def run_to_summary(started: Started, loop: Callable[[], None],
                    summary: Callable[[], dict[str, Any]], path: Path | None,
-                   report: Callable[[dict[str, Any]], None]) -> None:
-    """Run a node's loop; however it ends, close the bus, then write and report the summary.
+                   report: Callable[[dict[str, Any]], None]) -> int:
+    """Run a node's loop; however it ends, tell how (an event), close the bus and the log,
+    then write and report the summary. Returns 0, or EXIT_SAFE_STATE (3) when the run ended
+    in the node's safe state; a stop or an error propagates once the summary is out.
 
-    The summary records how far the run got and the error that ended it, so a failed or
-    interrupted node still leaves its figures behind.
+    The summary records how far the run got and what ended it (`summary()` says whether the
+    node is in its safe state: `ended_in_safe_state`), so a failed or interrupted node still
+    leaves its figures behind.
     """
-    error = None
+    error: str | None = None
+    status = EXIT_OK
     try:
         loop()
+    except Stopped as exc:
+        error, status = str(exc), exc.status
+        started.events.emit(Kind.STOPPED, "run", f"stopped by {exc.name}",
+                            f"summary written, log closed (exit status {status})")
+        raise
     except BaseException as exc:
-        error = f"{type(exc).__name__}: {exc}"
+        error, status = f"{type(exc).__name__}: {exc}", -1  # main_guard's status
         raise
     finally:
-        started.close()
         result = summary()
-        result["error"] = error
+        safe = bool(result.get("ended_in_safe_state"))
+        if status == EXIT_OK and safe:
+            status = EXIT_SAFE_STATE
+            started.events.emit(Kind.ENDED, "run", "ended in the safe state",
+                                f"exit status {EXIT_SAFE_STATE}", conditions=("safe_state",),
+                                failed=True)
+        result.update(error=error, exit_status=None if status < 0 else status,
+                      **started.event_log.summary())
+        started.close({"exit_status": result["exit_status"], "error": error,
+                       "ended_in_safe_state": safe,
+                       "event_counts": result["event_counts"]})
         write_summary(path, result)
         report(result)
+    return status
 
 
 def timing_line(t: Mapping[str, Any]) -> str:

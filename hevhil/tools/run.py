@@ -12,11 +12,12 @@ from typing import Any
 from hevhil.canio import bus as hbus
 from hevhil.canio.recording import check_log_path
 from hevhil.config import load_config
+from hevhil.errors import ConfigError
 from hevhil.harness.runner import add_run_arguments as add_own_arguments
 from hevhil.harness.runner import run
 from hevhil.protocol.dbc import load_dbc
 from hevhil.runtime.node_cli import node_flags
-from hevhil.runtime.nodes import LoopTiming, fault_plan
+from hevhil.runtime.nodes import LoopTiming, duration_s, fault_plan, run_laps
 
 
 def parser_options() -> dict[str, Any]:
@@ -33,10 +34,14 @@ def run_run(args: argparse.Namespace) -> int:
     dbc = load_dbc(args.dbc)
     LoopTiming.from_dbc(dbc)
     dbc.case_code(args.case)
-    fault_plan(args, load_config(args.config), dbc)  # faults.yaml, if any
+    config = load_config(args.config)
+    run_laps(args, config, dbc, fault_plan(args, config, dbc))  # faults.yaml, if any
     if args.log is not None:
         check_log_path(args.log)
+    if args.summary is not None and not args.summary.parent.is_dir():
+        raise ConfigError(f"{args.summary}: --summary: folder {args.summary.parent} does not "
+                          "exist")
     if any(getattr(args, d, None) for d in ("interface", "channel", "bus_kwargs")):
         bus, _ = hbus.open_bus(args, receive_ids=[])  # a bus the nodes could not open either
         bus.shutdown()
-    return run(args, args.tokens)
+    return run(args, args.tokens, duration_s(args, config))

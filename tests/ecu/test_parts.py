@@ -28,8 +28,10 @@ def test_drive_cycle_interpolates_and_differentiates() -> None:
     cycle = DriveCycle([[0.0, 0.0], [1.0, 0.0], [11.0, 36.0], [20.0, 36.0]])
     assert_allclose(cycle.speed(6.0), 5.0)  # 18 km/h
     assert_allclose(cycle.accel(6.0), 1.0)
-    assert cycle.accel(0.5) == 0.0 and cycle.accel(15.0) == 0.0 and cycle.accel(25.0) == 0.0
-    assert_allclose(cycle.speed(30.0), 10.0)
+    assert cycle.accel(0.5) == 0.0 and cycle.accel(15.0) == 0.0
+    # after its last point (20 s) the cycle repeats: lap 2 is lap 1 again
+    assert cycle.accel(25.0) == cycle.accel(5.0) == 1.0
+    assert_allclose(cycle.speed(30.0), cycle.speed(10.0))
     with pytest.raises(ValueError, match="t increasing"):
         DriveCycle([[0.0, 0.0], [0.0, 5.0]])
 

@@ -18,6 +18,7 @@ from hevhil.canio.bus import free_udp_port
 from hevhil.canio.recording import read_log
 from hevhil.harness.supervisor import Child
 from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.node_cli import EXIT_SAFE_STATE
 
 START_S = 60
 DBC = load_dbc()
@@ -45,10 +46,10 @@ def inject(tmp_path: Path, port: int, plan: str) -> dict:
     return read(out)
 
 
-def finish(*children: Child) -> None:
+def finish(*children: Child, status: int = 0) -> None:
     try:
         for child in children:
-            assert child.wait(120) == 0, child.lines[-8:]
+            assert child.wait(120) == status, child.lines[-8:]
     finally:
         for child in children:
             child.kill()
@@ -155,11 +156,13 @@ def test_a_dbc_mismatch_refuses_to_actuate_on_both_nodes(tmp_path: Path) -> None
                "--dbc", str(other), "--summary", str(tmp_path / "ecu.json"))
     plant = proc("plant_node", *bus_args(port), "--clock", "lockstep", "--duration", "1",
                  "--summary", str(tmp_path / "plant.json"))
-    finish(plant, ecu)
+    finish(plant, ecu, status=EXIT_SAFE_STATE)  # both ran to the end, refusing: status 3
     plant_sum, ecu_sum = read(tmp_path / "plant.json"), read(tmp_path / "ecu.json")
-    said = [line for line in plant.lines if "DBC mismatch" in line]
-    assert len(said) == 1 and "refusing to actuate" in said[0]
-    assert any("DBC mismatch" in line for line in ecu.lines)
+    said = [line for line in plant.lines if "is not ours" in line]
+    assert len(said) == 1 and said[0].endswith(": refusing to actuate")
+    assert f"ECU_Heartbeat DbcHash {load_dbc(other).hash32:08x} is not ours" in said[0]
+    assert any("is not ours" in line for line in ecu.lines)
+    assert any("run ended in the safe state: exit status 3" in line for line in plant.lines)
     assert plant_sum["safety"]["dbc_identity"]["mismatch"] is True
     assert ecu_sum["safety"]["dbc_mismatch"] is True
     assert plant_sum["safety"]["state"] == "safe"
