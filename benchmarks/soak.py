@@ -136,13 +136,13 @@ def held(report: dict[str, Any]) -> dict[str, bool]:
             "plant alive counters clean": counters["plant_counters_clean"],
             "ECU alive counters clean": counters["ecu_counters_clean"],
             "ECU step count = plant's": counters["ecu_steps_match"],
-            "unanswered steps = dropped PLANT_Speeds": counters["commands_explained"],
+            "every unanswered step explained": counters["commands_explained"],
             "every lap EV -> HYBRID -> EV": all(_full_lap(lap) for lap in report["laps"])}
 
 
 def _full_lap(lap: dict[str, Any]) -> bool:
-    modes = lap["modes"]
-    return "HYBRID" in modes and modes[-1] == "EV"
+    """The lap went to HYBRID and back to EV (below V_e_max minus the hysteresis)."""
+    return lap["back_to_ev_kmh"] is not None
 
 
 def render(report: dict[str, Any]) -> str:

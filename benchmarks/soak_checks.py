@@ -10,7 +10,9 @@
 - `counters(result, log, n_control)`: the Step of PLANT_Speeds counts every control step in
   the log with no gap or repeat (8 bits, so it wrapped every 0.512 s); no alive counter
   (4 bits) went off but where the plan made it; the ECU's unwrapped step count ends where the
-  plant's does; ECU_Command misses exactly the steps whose PLANT_Speeds the plan dropped.
+  plant's does; ECU_Command misses exactly the steps whose PLANT_Speeds did not reach the ECU
+  (the plan dropped them, or the kernel) or reached it out of sequence (the first after a
+  drop).
 - `laps(result, samples)`: per lap both nodes' lateness, safe states and resident memory,
   beside the load average and the CPU time stolen by the hypervisor over that lap.
 """
@@ -23,6 +25,7 @@ from typing import Any
 PLANT_SENDS = ("PLANT_Torques", "PLANT_Speeds", "PLANT_Status", "PLANT_Heartbeat")
 ECU_SENDS = ("ECU_Command", "ECU_Status", "ECU_Heartbeat")
 COUNTER_TROUBLE = ("lost", "repeated", "wrong_sequence")
+REJECTS = ("repeated", "wrong_sequence", "crc", "dlc", "range", "value_table")
 
 
 def _dropped(faults: dict | None, message: str) -> int:
@@ -70,8 +73,11 @@ def counters(result: dict[str, Any], log: dict[str, Any], n_control: int) -> dic
                       for m in PLANT_SENDS}
     ecu_counters = {m: {k: by.get(m, {}).get(k, 0) for k in COUNTER_TROUBLE} for m in ECU_SENDS}
     unanswered = _dropped(result["ecu_faults"], "PLANT_Speeds")
-    heard = int(result["ecu_bus"]["messages"]["PLANT_Speeds"]["received"])
+    at_ecu = result["ecu_bus"]["messages"]["PLANT_Speeds"]
+    heard = int(at_ecu["received"])
     lost = int(result["plant_bus"]["sent"].get("PLANT_Speeds", 0)) - heard - unanswered
+    # a frame that follows a drop carries a counter out of sequence: judged, not answered
+    rejected = sum(int(at_ecu.get(kind, 0)) for kind in REJECTS)
     stale = int((result.get("ecu_safety") or {}).get("stale_steps", 0))
     ecu_steps = result.get("ecu_control_steps")
     return {
@@ -85,8 +91,9 @@ def counters(result: dict[str, Any], log: dict[str, Any], n_control: int) -> dic
         "ecu_counters_clean": not any(v for c in ecu_counters.values() for v in c.values()),
         "ecu_control_steps": ecu_steps, "ecu_steps_match": ecu_steps == n_control,
         "commands_missing": commands["missing"], "speeds_dropped_at_ecu": unanswered,
-        "speeds_lost_before_the_ecu": lost, "stale_steps": stale,
-        "commands_explained": commands["missing"] <= unanswered + lost,
+        "speeds_lost_before_the_ecu": lost, "speeds_rejected_at_ecu": rejected,
+        "stale_steps": stale,
+        "commands_explained": commands["missing"] == unanswered + lost + rejected,
     }
 
 
@@ -114,6 +121,14 @@ def laps(result: dict[str, Any], samples: Sequence[tuple[float, float, float]],
                      "ecu_safe": other.get("safe_entries"), "plant_rss_kib": lap.get("rss_kib"),
                      "ecu_rss_kib": other.get("rss_kib"), "load": load, "steal": steal,
                      "modes": [name for _t, name, _v in lap["modes"]],
-                     "back_to_ev_kmh": next((v for _t, name, v in reversed(lap["modes"])
-                                             if name == "EV" and v is not None), None)})
+                     "back_to_ev_kmh": back_to_ev(lap["modes"])})
     return rows
+
+
+def back_to_ev(modes: Sequence[Sequence[Any]]) -> float | None:
+    """The speed at which the lap went back to EV after its last HYBRID (None: it did not)."""
+    names = [name for _t, name, _v in modes]
+    if "HYBRID" not in names:
+        return None
+    last = len(names) - 1 - names[::-1].index("HYBRID")
+    return next((v for _t, name, v in modes[last:] if name == "EV"), None)

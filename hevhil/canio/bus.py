@@ -45,6 +45,8 @@ MULTICAST_PORT = 43113  # python-can's udp_multicast default
 MULTICAST_INTERFACE = "multicast_interface"  # hevhil's key: python-can's bus has none
 STANDARD_MASK = 0x7FF
 _VCAN_SYSFS = Path("/sys/class/net") / VCAN
+RECEIVE_BUFFER = 8 * 1024 * 1024  # bytes: seconds of a busy bus (see deepen_receive_buffer)
+SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33)  # Linux's value; Python may not name it
 
 
 def vcan_present() -> bool:
@@ -147,7 +149,34 @@ def open_bus(namespace: argparse.Namespace,
             raise _cannot_open(config, str(exc)) from exc
     if ids is not None and config["interface"] == "udp_multicast":
         description += f" ({udp_filter.attach(bus, ids)})"
+    deepen_receive_buffer(bus)
     return bus, description
+
+
+def deepen_receive_buffer(bus: can.BusABC, size: int = RECEIVE_BUFFER) -> int:
+    """Ask for a `size`-byte socket receive buffer; the size the kernel granted (0: none).
+
+    A reader that is not scheduled for a while must not lose frames: a lockstep run plays
+    several times faster than real time (~10 k frames/s), and a real-time plant that was
+    stalled runs its late steps back to back (a second's worth of frames in a few hundred ms).
+    The default buffer of ~200 kB holds a few hundred datagrams; a node whose socket
+    overflowed loses steps by the hundred, more than its 8-bit Step can tell. SO_RCVBUFFORCE
+    passes net.core.rmem_max as root; otherwise the kernel caps SO_RCVBUF there.
+    """
+    try:
+        fileno = bus.fileno()
+    except (AttributeError, NotImplementedError, OSError):
+        return 0
+    if fileno is None or fileno < 0:
+        return 0
+    with socket.socket(fileno=os.dup(fileno)) as sock:  # a second handle, same socket
+        for option in (SO_RCVBUFFORCE, socket.SO_RCVBUF):
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, option, size)
+                break
+            except OSError:
+                continue
+        return int(sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
 
 
 def _cannot_open(config: dict[str, Any], reason: str) -> BusError:

@@ -20,9 +20,8 @@ import cantools
 import pytest
 
 from benchmarks import browser
-from hevhil.canio.bus import free_udp_port
+from hevhil.canio.bus import deepen_receive_buffer, free_udp_port
 from hevhil.protocol.dbc import load_dbc
-from hevhil.tools.dashboard import deepen_receive_buffer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "watch"))

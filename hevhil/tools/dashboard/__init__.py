@@ -13,8 +13,6 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import ipaddress
-import os
-import socket
 import sys
 import threading
 import time
@@ -29,8 +27,6 @@ from hevhil.protocol.dbc import load_dbc
 
 EXTRA_MODULES = ("starlette", "uvicorn", "websockets")
 DEFAULT_PORT = 8050
-RECEIVE_BUFFER = 8 * 1024 * 1024  # bytes
-SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33)  # Linux's value; Python may not name it
 FAULTS_FOLDER = Path(__file__).resolve().parents[3] / "faults"
 
 
@@ -72,30 +68,6 @@ def check_host(host: str) -> bool:
                           ) from None
 
 
-def deepen_receive_buffer(bus: can.BusABC) -> int:
-    """Ask for a RECEIVE_BUFFER-byte socket buffer; the size the kernel granted (0: none).
-
-    A lockstep run plays several times faster than real time (~10 k frames/s) and the default
-    buffer of ~200 kB holds only a few hundred datagrams: on a loaded host a listener that is
-    not scheduled for 30 ms would lose frames. SO_RCVBUFFORCE passes net.core.rmem_max as root;
-    otherwise the kernel caps SO_RCVBUF there.
-    """
-    try:
-        fileno = bus.fileno()
-    except (AttributeError, NotImplementedError, OSError):
-        return 0
-    if fileno is None or fileno < 0:
-        return 0
-    with socket.socket(fileno=os.dup(fileno)) as sock:  # a second handle, same socket
-        for option in (SO_RCVBUFFORCE, socket.SO_RCVBUF):
-            try:
-                sock.setsockopt(socket.SOL_SOCKET, option, RECEIVE_BUFFER)
-                break
-            except OSError:
-                continue
-        return int(sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
-
-
 def run_dashboard(args: argparse.Namespace) -> int:
     problem = missing_extra()
     if problem is not None:
@@ -116,8 +88,7 @@ def run_dashboard(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise HevhilError(f"cannot serve on {args.host}:{args.port}: "
                           f"{exc.strerror or exc} (another dashboard? try --port)") from None
-    bus, description = hbus.open_bus(args, [m.frame_id for m in dbc.db.messages])
-    deepen_receive_buffer(bus)
+    bus, description = hbus.open_bus(args, [m.frame_id for m in dbc.db.messages])  # deep buffer
     flags = bus_flags(args)
     hint = "hevhil run " + " ".join(flags)
     state = LiveState(dbc, time.time_ns(), description, hint, config.scenario["drive_cycle"])
