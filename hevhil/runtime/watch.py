@@ -36,18 +36,22 @@ CONDITION = {"crc": "crc", "repeated": "counter", "wrong_sequence": "counter"}  
 NOT_OURS = "other frames"  # the subject of frames that are no message this node receives
 
 
-def timed_out(state: MessageState, now_ns: int, t_s: float) -> str:
-    """'timed out (3 cycles, last valid at 7.998 s)': the last valid frame in simulated time."""
+def timed_out(state: MessageState, now_ns: int, t_s: float | None) -> str:
+    """'timed out (3 cycles, last valid at 7.998 s)': the last valid frame in simulated time
+    (without one, a listener's: how long ago)."""
     age_s = (now_ns - (state.last_good_ns if state.last_good_ns is not None else now_ns)) / 1e9
+    if t_s is None:
+        return f"timed out ({state.timeout_cycles} cycles, no valid frame for {age_s:.3f} s)"
     return f"timed out ({state.timeout_cycles} cycles, last valid at {t_s - age_s:.3f} s)"
 
 
 @dataclass(frozen=True)
 class BurstReport:
     counts: Counter[str]
-    first_s: float
-    last_s: float
+    first_s: float | None
+    last_s: float | None
     ended: bool  # False: still going on when told
+    span_ns: int = 0
 
     @property
     def total(self) -> int:
@@ -55,6 +59,12 @@ class BurstReport:
 
     def kinds(self) -> str:
         return ", ".join(f"{kind} {n}" for kind, n in sorted(self.counts.items()))
+
+    def since(self) -> str:
+        """'since t=5.120 s', or without a simulated time 'in 0.200 s'."""
+        if self.first_s is None:
+            return f"in {self.span_ns / 1e9:.3f} s"
+        return f"since t={self.first_s:.3f} s"
 
 
 @dataclass
@@ -64,10 +74,10 @@ class Burst:
     quiet_ns: int = QUIET_NS
     longest_ns: int = LONGEST_NS
     _counts: Counter[str] = field(default_factory=Counter)
-    _first: tuple[int, float] | None = None  # (ns, s) of the burst's first count
-    _last: tuple[int, float] = (0, 0.0)
+    _first: tuple[int, float | None] | None = None  # (ns, s) of the burst's first count
+    _last: tuple[int, float | None] = (0, 0.0)
 
-    def add(self, counts: Mapping[str, int], now_ns: int, t_s: float) -> None:
+    def add(self, counts: Mapping[str, int], now_ns: int, t_s: float | None) -> None:
         added = {k: n for k, n in counts.items() if n > 0}
         if not added:
             return
@@ -83,7 +93,8 @@ class Burst:
         ended = now_ns - self._last[0] >= self.quiet_ns
         if not ended and now_ns - self._first[0] < self.longest_ns:
             return None
-        report = BurstReport(self._counts, self._first[1], self._last[1], ended)
+        report = BurstReport(self._counts, self._first[1], self._last[1], ended,
+                             self._last[0] - self._first[0])
         self._counts, self._first = Counter(), None
         return report
 
@@ -96,7 +107,7 @@ class _Watched:
     incidents: int = 0
     valid: bool = False
     seen_valid: bool = False
-    invalid_since_s: float = 0.0
+    invalid_since_ns: int = 0
     counts: dict[str, int] = field(default_factory=dict)
     burst: Burst = field(default_factory=Burst)
 
@@ -121,8 +132,9 @@ class ReceiveWatch:
         self._ignored_seen: dict[str, int] = {}
         self._ignored_burst = Burst()
 
-    def poll(self, now_ns: int, t_s: float) -> None:
-        """Judge every message at receiver time `now_ns` (simulated time `t_s`)."""
+    def poll(self, now_ns: int, t_s: float | None) -> None:
+        """Judge every message at receiver time `now_ns` (simulated time `t_s`, None for a
+        listener that has none)."""
         for w in self._watched:
             valid = w.state.valid(now_ns)
             if w.state.incidents != w.incidents:
@@ -139,18 +151,18 @@ class ReceiveWatch:
         w.counts = {kind: counts[kind] for kind in REJECTS}
         return new
 
-    def _changed(self, w: _Watched, valid: bool, now_ns: int, t_s: float) -> None:
+    def _changed(self, w: _Watched, valid: bool, now_ns: int, t_s: float | None) -> None:
         w.valid = valid
         state = w.state
         if not valid:
-            w.invalid_since_s = t_s
+            w.invalid_since_ns = now_ns
             if w.seen_valid and state.fault == "timeout" and w.role != "gated":
                 self._timed_out(w, now_ns, t_s)
             return
         first, w.seen_valid = not w.seen_valid, True
         if first or w.role == "gated":
             return
-        gap = t_s - w.invalid_since_s
+        gap = (now_ns - w.invalid_since_ns) / 1e9
         condition = (f"{w.name}.timeout",)
         if w.role == "heartbeat":
             self.events.emit(Kind.PEER_BACK, self.peer, f"back: {w.name} valid again after "
@@ -160,7 +172,7 @@ class ReceiveWatch:
                              f"valid again after {gap:.3f} s ({state.recovery_frames} good "
                              "frames in a row)", t_s=t_s, conditions=condition, failed=False)
 
-    def _timed_out(self, w: _Watched, now_ns: int, t_s: float) -> None:
+    def _timed_out(self, w: _Watched, now_ns: int, t_s: float | None) -> None:
         state = w.state
         cause = timed_out(state, now_ns, t_s)
         condition = (f"{w.name}.timeout",)
@@ -171,7 +183,7 @@ class ReceiveWatch:
             self.events.emit(Kind.RX_TIMEOUT, w.name, cause, self.actions.get(w.name, ""),
                              t_s=t_s, conditions=condition, failed=True)
 
-    def _tell(self, subject: str, burst: Burst, now_ns: int, t_s: float) -> None:
+    def _tell(self, subject: str, burst: Burst, now_ns: int, t_s: float | None) -> None:
         report = burst.due(now_ns)
         if report is None:
             return
@@ -180,14 +192,14 @@ class ReceiveWatch:
         plural = "s" if report.total > 1 else ""
         going = "" if report.ended else ", still coming"
         self.events.emit(Kind.REJECTED, subject,
-                         f"{report.total} frame{plural} rejected since t={report.first_s:.3f} s "
+                         f"{report.total} frame{plural} rejected {report.since()} "
                          f"({report.kinds()}{going})",
                          "ignored" if subject == NOT_OURS else "ignored, the last valid "
                          "values held",
                          t_s=t_s, conditions=conditions, failed=True, ended=report.ended,
                          counts=dict(report.counts))
 
-    def _poll_ignored(self, now_ns: int, t_s: float) -> None:
+    def _poll_ignored(self, now_ns: int, t_s: float | None) -> None:
         if self._ignored:
             new = {k: n - self._ignored_seen.get(k, 0) for k, n in self._ignored.items()
                    if k != "own_frame"}
@@ -215,7 +227,7 @@ class OverrunWatch:
         n = report.total
         going = "" if report.ended else ", still coming"
         self.events.emit(Kind.OVERRUNS, "loop",
-                         f"{n} step{'s' if n > 1 else ''} a period or more late since "
-                         f"t={report.first_s:.3f} s{going}", self.action, t_s=t_s,
+                         f"{n} step{'s' if n > 1 else ''} a period or more late "
+                         f"{report.since()}{going}", self.action, t_s=t_s,
                          conditions=("loop_overruns",), failed=True, ended=report.ended,
                          overruns=n)

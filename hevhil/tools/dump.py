@@ -12,6 +12,11 @@ two spaces, the interface name right-aligned to the longest one, two spaces, the
 digits, 8 for extended; standard IDs indented by 5 once an extended frame has been seen),
 three spaces, [DLC], then " XX" per byte after one more space. `--decode` appends what
 `cantools decode --single-line` would: ` :: NAME(Signal: value unit, ...)`.
+
+Beside the frames, the nodes' events as the bus shows them (`hevhil.analysis.bus_events`: a
+node's safe state set and cleared, a message or a node gone and back, bursts of rejected
+frames) are one line each on stderr, as they happen, so stdout stays candump's
+(`--no-events`: frames only).
 """
 
 from __future__ import annotations
@@ -26,10 +31,37 @@ import can
 import cantools
 from cantools.database.can import Message
 
+from hevhil.analysis.bus_events import BusEvents
 from hevhil.canio.bus import add_bus_arguments, open_bus, resolve
-from hevhil.protocol.dbc import load_dbc
+from hevhil.protocol.codec import Decoder
+from hevhil.protocol.dbc import Dbc, load_dbc
+from hevhil.runtime.events import ConsoleSink, Events
 
 log = logging.getLogger(__name__)
+POLL_NS = 100_000_000  # timeouts and bursts are looked at this often
+
+
+class BusWatch:
+    """The events of the frames dump sees (`BusEvents`), one console line each on stderr."""
+
+    def __init__(self, dbc: Dbc) -> None:
+        self.decoder = Decoder(dbc, start_ns=time.time_ns())
+        events = Events("bus")
+        events.subscribe(ConsoleSink(logging.getLogger(f"{__name__}.events")))
+        self.events = BusEvents(dbc, self.decoder, events)
+        self._names = {m.frame_id: m.name for m in dbc.db.messages}
+        self._polled = 0
+
+    def see(self, msg: can.Message | None) -> None:
+        """A frame received (None: none came for a while)."""
+        now = time.time_ns()
+        if msg is not None:
+            values = self.decoder.decode(msg, int(msg.timestamp * 1e9) if msg.timestamp else now)
+            if values is not None:
+                self.events.frame(self._names[msg.arbitration_id], values)
+        if now - self._polled >= POLL_NS:
+            self.events.poll(now)
+            self._polled = now
 
 
 class CandumpFormatter:
@@ -87,15 +119,18 @@ def decoded(db: cantools.database.can.Database, msg: can.Message) -> str:
 
 def dump(bus: can.BusABC, formatter: CandumpFormatter, out: TextIO, *,
          db: cantools.database.can.Database | None = None, duration_s: float | None = None,
-         count: int | None = None) -> int:
-    """Print frames until `duration_s` passes or `count` frames were printed; return the count."""
+         count: int | None = None, watch: BusWatch | None = None) -> int:
+    """Print frames until `duration_s` passes or `count` frames were printed; return the count.
+    `watch` sees every frame too, and tells the events it finds."""
     deadline = None if duration_s is None else time.monotonic() + duration_s
     printed = 0
     while count is None or printed < count:
         timeout = 0.5 if deadline is None else deadline - time.monotonic()
         if timeout <= 0:
             break
-        msg = bus.recv(timeout=min(timeout, 0.5))
+        msg = bus.recv(timeout=min(timeout, 0.1 if watch is not None else 0.5))
+        if watch is not None:
+            watch.see(msg)
         if msg is None:
             continue
         line = formatter.line(msg) + (decoded(db, msg) if db is not None else "")
@@ -114,16 +149,20 @@ def add_dump_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--count", type=int, metavar="N", help="stop after N frames")
     parser.add_argument("--ifname", metavar="NAME",
                         help="interface name printed in each line (default: the bus channel)")
+    parser.add_argument("--no-events", action="store_true",
+                        help="no event lines on stderr (safe states, timeouts, rejected frames)")
 
 
 def run_dump(args: argparse.Namespace) -> int:
-    db = load_dbc(args.dbc).db if args.decode else None
+    dbc = load_dbc(args.dbc) if args.decode or not args.no_events else None
+    db = dbc.db if dbc is not None and args.decode else None
+    watch = BusWatch(dbc) if dbc is not None and not args.no_events else None
     ifname = args.ifname or str(resolve(args)["channel"])
     bus, description = open_bus(args)
     log.info("%s", description)
     try:
         dump(bus, CandumpFormatter(ifname), sys.stdout, db=db, duration_s=args.duration,
-             count=args.count)
+             count=args.count, watch=watch)
     except BrokenPipeError:
         # `hevhil dump | head` closed the pipe: stop quietly, as candump does.
         sys.stdout = None

@@ -146,7 +146,7 @@ def test_only_foreign_frames_point_at_another_dbc(dbc) -> None:
     assert "another DBC" in state.view(int((T0_S + 2) * 1e9))["silent"]
 
 
-def test_flags_and_state_changes_become_events(dbc) -> None:
+def test_the_nodes_events_as_the_bus_shows_them_feed_the_page(dbc) -> None:
     state = fed(dbc, 100)
     status = Encoder(dbc, "PLANT_Status")
     status.counter = (state.judge.state("PLANT_Status").last_counter + 1) % 16  # in sequence
@@ -156,7 +156,9 @@ def test_flags_and_state_changes_become_events(dbc) -> None:
         state.ingest(msg)
     view = state.view(now_ns(200))
     assert view["nodes"]["plant"]["flags"] == ["CommandTimeout"]
-    assert any("ECU commands timed out" in e["text"] for e in view["events"])
+    (event,) = [e for e in view["events"] if e["kind"] == "safe_state"]
+    assert event["text"] == ("PLANT CommandTimeout set (PLANT_Status): it holds the last "
+                             "command or ramps down") and event["failed"] is True
 
 
 def test_a_dashboard_that_joins_a_run_under_way_finds_the_runs_time(dbc) -> None:

@@ -47,6 +47,11 @@ class FrameJudge:
         known = not (msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame)
         return Verdict(self._names.get(msg.arbitration_id) if known else None, values)
 
+    @property
+    def decoder(self) -> Decoder:
+        """The pipeline itself (the bus events follow its states)."""
+        return self._decoder
+
     def state(self, message: str) -> MessageState:
         """The receiver state (counters, last good time, validity) of one message."""
         return self._decoder.states[message]

@@ -5,7 +5,10 @@ lockstep): the frame is judged (`frames.FrameJudge`), its arrival booked for the
 rate, and a frame that passed feeds the latest values, the flags and the plotted rows.
 `view(now_ns)` (20 times a second) builds everything else: per message rate against the DBC
 cycle time, age and error counts, each node's health, every signal's latest value as text,
-the event feed and why the bus is silent, if it is.
+the event feed and why the bus is silent, if it is. The feed is the nodes' events as the bus
+shows them (`hevhil.analysis.bus_events`, the stream the monitor and the dump show too:
+safe states set and cleared, messages and nodes gone and back, rejected frames), with the
+drive mode, clutch and overrun changes beside them.
 
 Times are the frames' own receive timestamps (wall clock, as `hevhil monitor` uses them);
 `view` takes the wall-clock time to show. Tests feed frames with made-up timestamps.
@@ -19,7 +22,9 @@ from collections.abc import Sequence
 import can
 from cantools.database.can import Signal
 
+from hevhil.analysis.bus_events import BusEvents
 from hevhil.protocol.dbc import Dbc
+from hevhil.runtime.events import Event, Events
 from hevhil.tools.dashboard.frames import FrameJudge
 from hevhil.tools.dashboard.timeline import Timeline
 from hevhil.tools.monitor.state import to_resolution
@@ -28,12 +33,10 @@ WINDOW_NS = 1_000_000_000  # rates over the last second
 SILENCE_NS = 1_500_000_000  # this long without a frame: say why, and a new run follows
 EVENTS = 200
 
-# Flags the bus carries today, (message, signal) -> what the page calls them. The node events
-# of the operator issue (15) belong in the same feed when they exist.
-FLAGS = {("PLANT_Status", "CommandTimeout"): "plant: ECU commands timed out (holds/ramps down)",
-         ("PLANT_Status", "DbcMismatch"): "plant: the ECU's DBC differs from its own",
-         ("ECU_Status", "PlantDataInvalid"): "ECU: plant data invalid, safe state",
-         ("ECU_Status", "DbcMismatch"): "ECU: the plant's DBC differs from its own"}
+# The flags the status frames carry (the nodes table shows which are raised; the feed has
+# them from the bus events), and the states whose changes the feed shows beside the events.
+FLAGS = (("PLANT_Status", "CommandTimeout"), ("PLANT_Status", "DbcMismatch"),
+         ("ECU_Status", "PlantDataInvalid"), ("ECU_Status", "DbcMismatch"))
 STATES = {("PLANT_Speeds", "ClutchState"): "clutch", ("ECU_Command", "DriveMode"): "drive mode",
           ("PLANT_Status", "Overruns"): "plant overruns", ("ECU_Status", "Overruns"):
           "ECU overruns"}
@@ -49,6 +52,11 @@ class LiveState:
         # nodes' receivers count a peer that is late to start as a timeout), and the counters
         # on the page are this run's.
         self.judge = FrameJudge(dbc, start_ns)
+        self._event_ns = start_ns
+        self._stream = Events("bus", sim_time=lambda: self.timeline.t,
+                              wall=lambda: self._event_ns / 1e9)
+        self._stream.subscribe(self._feed)
+        self.bus_events = BusEvents(dbc, self.judge.decoder, self._stream)
         self._safe_mode = dbc.code("DriveMode", "SAFE")
         self._judged = False
         self.timeline = Timeline(dbc, drive_cycle)
@@ -65,7 +73,6 @@ class LiveState:
         # a rate needs a few cycles: a 1 s heartbeat is measured over 5 s
         self._windows = {m: max(WINDOW_NS, 5 * dbc.cycle_ns(m)) for m in self.judge.messages}
         self._all: deque[int] = deque()
-        self._valid: dict[str, bool] = {}
         self._signals = {m.name: {s.name: s for s in m.signals} for m in dbc.db.messages}
 
     def ingest(self, msg: can.Message, fallback_ns: int = 0) -> None:
@@ -84,6 +91,8 @@ class LiveState:
         _book(self._arrivals[verdict.message], now_ns, self._windows[verdict.message])
         if verdict.values is not None:
             self.timeline.on_values(verdict.message, verdict.values, now_ns)
+            self._event_ns = now_ns
+            self.bus_events.frame(verdict.message, verdict.values)
             self._changes(verdict.message, verdict.values, now_ns)
             self.latest[verdict.message] = verdict.values
 
@@ -92,9 +101,9 @@ class LiveState:
             self._event(f"frames again after {(now_ns - self.last_ns) / 1e9:.1f} s of silence: "
                         "a new run", now_ns)
         self.judge, self._judged = FrameJudge(self.dbc, now_ns), True
+        self.bus_events = BusEvents(self.dbc, self.judge.decoder, self._stream)
         self.timeline.reset()
         self.latest.clear()
-        self._valid.clear()
         self.counts = dict.fromkeys(self.counts, 0)
         for arrivals in self._arrivals.values():
             arrivals.clear()
@@ -110,6 +119,9 @@ class LiveState:
     def view(self, now_ns: int) -> dict:
         """The page's state now (JSON-friendly), rows excepted (`Timeline.rows_since`)."""
         bus_ns = self.bus_now(now_ns)
+        if self._judged:  # timeouts and bursts: not before the first frame
+            self._event_ns = bus_ns
+            self.bus_events.poll(bus_ns)
         messages = [self._message(name, bus_ns) for name in self.judge.messages]
         silent_ns = now_ns - (self.last_ns if self.last_ns is not None else self.start_ns)
         silent = silent_ns > SILENCE_NS
@@ -138,9 +150,6 @@ class LiveState:
         state = self.judge.state(name)
         # declares a timeout once the silence is long enough (not before the first frame)
         valid = state.valid(now_ns) if self._judged else False
-        if self._valid.get(name, True) and not valid and state.last_good_ns is not None:
-            self._event(f"{name}: no valid frame for {state.timeout_cycles} cycles", now_ns)
-        self._valid[name] = valid
         age = state.age_ns(now_ns)
         c = state.counts
         status = ("none" if age is None else "stale" if age > state.timeout_ns else
@@ -178,19 +187,23 @@ class LiveState:
         return [signal for (m, signal) in FLAGS if m == message and self.value(m, signal)]
 
     def _changes(self, message: str, values: dict[str, float], now_ns: int) -> None:
-        """Events: a flag raised or cleared, the clutch or drive mode changed, new overruns."""
+        """Beside the events: the clutch or drive mode changed, new overruns."""
         before = self.latest.get(message)
-        for (m, signal), text in {**FLAGS, **STATES}.items():
+        for (m, signal), text in STATES.items():
             if m != message or before is None or before[signal] == values[signal]:
                 continue
-            if (m, signal) in FLAGS:
-                self._event(("" if values[signal] else "cleared: ") + text, now_ns)
-            else:
-                shown = signal_text(self._signals[m][signal], values[signal])
-                self._event(f"{text} {shown}", now_ns)
+            shown = signal_text(self._signals[m][signal], values[signal])
+            self._event(f"{text} {shown}", now_ns)
+
+    def _feed(self, event: Event) -> None:
+        """A bus event into the feed: its words, and whether something failed."""
+        text = f"{event.subject} {event.cause}" + (f": {event.action}" if event.action else "")
+        self.events.append({"wall_s": event.wall_s, "t": event.t_s, "text": text,
+                            "kind": event.kind.value, "failed": bool(event.failed)})
 
     def _event(self, text: str, now_ns: int) -> None:
-        self.events.append({"wall_s": now_ns / 1e9, "t": self.timeline.t, "text": text})
+        self.events.append({"wall_s": now_ns / 1e9, "t": self.timeline.t, "text": text,
+                            "kind": "state", "failed": False})
 
 
 def signal_text(signal: Signal, value: float | None) -> str:

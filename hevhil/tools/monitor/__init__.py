@@ -31,9 +31,27 @@ ERROR_COLUMNS = (("counter", "counter"), ("CRC", "crc"), ("range", "range"),
                  ("timeout", "timeout"), ("DLC", "dlc"))
 
 
+EVENTS_SHOWN = 8
+
+
 def render(state: MonitorState) -> Group:
-    """The whole console: a header line, the messages table and the nodes table."""
-    return Group(_header(state), messages_table(state), nodes_table(state))
+    """The whole console: a header line, the messages table, the nodes table, the events."""
+    return Group(_header(state), messages_table(state), nodes_table(state),
+                 events_table(state))
+
+
+def events_table(state: MonitorState) -> Table:
+    """The newest events the bus showed (safe states, messages and nodes gone and back,
+    rejected frames), newest first; a fault in red."""
+    table = Table(title="events (as the bus shows them; the nodes' own console says why)",
+                  title_justify="left")
+    table.add_column("event", overflow="fold")
+    shown = list(state.events)[-EVENTS_SHOWN:][::-1]
+    for event in shown:
+        table.add_row(Text(event.line(), style="red" if event.failed else "green"))
+    if not shown:
+        table.add_row(Text("none", style="dim"))
+    return table
 
 
 def _header(state: MonitorState) -> Text:

@@ -10,6 +10,10 @@ Times are the frames' own timestamps (`msg.timestamp`, the kernel's receive time
 and udp_multicast, wall clock), not the moment Python got round to them: a monitor busy
 redrawing must not see the bus as bursty. `refresh(now)` takes a wall-clock time too. Tests
 feed frames with made-up timestamps and get exact periods and staleness.
+
+The nodes' events as the bus shows them (`hevhil.analysis.bus_events`: safe-state flags, a
+message or a node gone and back, bursts of rejected frames) are kept in `events`, the newest
+last, stamped with the frames' time.
 """
 
 from __future__ import annotations
@@ -20,13 +24,16 @@ from dataclasses import dataclass, field
 import can
 from cantools.database.can import Message
 
+from hevhil.analysis.bus_events import BusEvents
 from hevhil.protocol.codec import Decoder
 from hevhil.protocol.dbc import Dbc
 from hevhil.protocol.layout import SignalLayout
 from hevhil.protocol.receiver import MessageState
+from hevhil.runtime.events import Event, Events
 from hevhil.tools.busload import dbc_bitrate, frame_bits_worst_case
 
 WINDOW_NS = 1_000_000_000  # measured period and bus load over the last second
+EVENTS_KEPT = 200
 
 
 def nominal_bits(dlc: int, extended: bool = False) -> int:
@@ -86,6 +93,12 @@ class MonitorState:
         self.messages: dict[int, MessageStats] = {
             m.frame_id: MessageStats(m, dbc.cycle_ms[m.name], self.receiver.states[m.name])
             for m in dbc.db.messages}
+        self.events: deque[Event] = deque(maxlen=EVENTS_KEPT)
+        self._event_ns = start_ns
+        stream = Events("bus", wall=lambda: self._event_ns / 1e9)
+        stream.subscribe(self.events.append)
+        self.bus_events = BusEvents(dbc, self.receiver, stream)
+        self._names = {m.frame_id: m.name for m in dbc.db.messages}
 
     @property
     def ignored(self) -> Counter[str]:
@@ -104,7 +117,10 @@ class MonitorState:
             stats.arrivals.append(arrival_ns)
             while stats.arrivals[0] < arrival_ns - WINDOW_NS:
                 stats.arrivals.popleft()
-        self.receiver.decode(msg, arrival_ns)
+        values = self.receiver.decode(msg, arrival_ns)
+        if values is not None:
+            self._event_ns = arrival_ns
+            self.bus_events.frame(self._names[msg.arbitration_id], values)
 
     def refresh(self, now_ns: int) -> None:
         """Take the time to show; declare the timeouts of messages that went silent."""
@@ -115,6 +131,8 @@ class MonitorState:
             self._bits[1] -= worst
         for stats in self.messages.values():
             stats.receiver.valid(now_ns)  # declares a timeout once the silence is long enough
+        self._event_ns = now_ns
+        self.bus_events.poll(now_ns)
 
     def bus_load(self) -> tuple[float, float]:
         """(measured, worst-case-stuffed) fraction of the bitrate over the last second."""

@@ -171,7 +171,7 @@ function showEvents(events) {
   if (list.childElementCount === events.length && dashboard.eventsShown === events.at(-1)?.wall_s) return;
   dashboard.eventsShown = events.at(-1)?.wall_s;
   list.innerHTML = events.slice(-50).reverse().map((e) =>
-    `<li>${e.t === null ? "" : `t=${e.t.toFixed(2)} s: `}${e.text}</li>`).join("");
+    `<li${e.failed ? ' class="bad"' : ""}>${e.t === null ? "" : `t=${e.t.toFixed(2)} s: `}${e.text}</li>`).join("");
 }
 
 function showSignals(signals) {
