@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from typing import Any
 
 import can
@@ -64,8 +65,10 @@ class EcuNode:
     """One run of the ECU on a started bus: `run(n_control)`, then `summary`."""
 
     def __init__(self, started: Started, case: str, realtime: bool, peer_timeout_s: float,
-                 silence_timeout_s: float = 2.0) -> None:
+                 silence_timeout_s: float = 2.0,
+                 clock: Callable[[], int] = time.monotonic_ns) -> None:
         self.io = started
+        self._clock = clock  # the receiver's clock in realtime (injected by tests)
         config, dbc = started.config, started.dbc
         self.loop = started.timing
         self.ecu = Ecu(config.vehicle.as_mapping(), config.scenario.as_mapping(),
@@ -91,7 +94,7 @@ class EcuNode:
         self.clock = StepClock(self.phase, synchronised=not rejoin, realtime=realtime)
         self.realtime = realtime
         self.tx = Transmitter(started, NODE)
-        self.rx = Decoder(dbc, NODE, start_ns=time.monotonic_ns() if realtime else 0)
+        self.rx = Decoder(dbc, NODE, start_ns=self._clock() if realtime else 0)
         self.watch = ReceiveWatch(self.rx.states, self.events, peer="PLANT",
                                   heartbeat="PLANT_Heartbeat", gated=DATA,
                                   actions={"PLANT_Status": "status only: the control step does "
@@ -107,7 +110,7 @@ class EcuNode:
         self.seen: dict[str, float] = {}
         self.k = -1  # last control step answered, unwrapped
         self.timing = LatenessStats(self.loop.control_ns)
-        self.t0_ns = time.monotonic_ns()
+        self.t0_ns = self._clock()
         self.now_ns = 0
         self.stop = request()
         self.wall = WallClock(lambda: self.laps.finish())
@@ -144,11 +147,10 @@ class EcuNode:
             item = self.io.inbox.get(IDLE_POLL_S if not self.hook else 0.001)
             if item is not None:
                 last_heard = time.monotonic()
-                self._handle(*item)
+                self.handle(*item)
                 self._poll_watch()
                 continue
-            self._poll_watch()
-            self._idle_silence()
+            self.poll()
             silent = time.monotonic() - last_heard
             if self.k < 0 and silent > self.peer_timeout_s:
                 raise PeerLost(f"no plant frame within {self.peer_timeout_s:g} s on "
@@ -162,7 +164,7 @@ class EcuNode:
 
     def _receiver_now(self) -> int:
         """The receiver's time: monotonic in realtime, the step's in lockstep."""
-        return time.monotonic_ns() if self.realtime else (self.k + 1) * self.loop.control_ns
+        return self._clock() if self.realtime else (self.k + 1) * self.loop.control_ns
 
     def _event_time(self) -> float:
         """Simulated time for an event: the step's, and in realtime the wall time since."""
@@ -171,20 +173,27 @@ class EcuNode:
     def _poll_watch(self) -> None:
         self.watch.poll(self._receiver_now(), self._event_time())
 
+    def poll(self) -> None:
+        """No frame came for a while: the receiver's timeouts and bursts, and the plant's
+        silence, told."""
+        self._poll_watch()
+        self._idle_silence()
+
     def _idle_silence(self) -> None:
         """Realtime, no frame for a poll: say once that the plant's data timed out (its
         loss shows here, not at a control step, since there is none without it)."""
         state = self.rx.states[SPEEDS]
         if self._silence_told or not self.realtime or self.k < 0:
             return
-        now = time.monotonic_ns()
+        now = self._clock()
         if state.last_good_ns is None or now - state.last_good_ns <= state.timeout_ns:
             return
         self._silence_told = True
         self.events.emit(Kind.RX_TIMEOUT, SPEEDS, timed_out(state, now, self._event_time()),
                          SILENT_ACTION, conditions=(f"{SPEEDS}.timeout",), failed=True)
 
-    def _handle(self, arrived_ns: int, msg: can.Message) -> None:
+    def handle(self, arrived_ns: int, msg: can.Message) -> None:
+        """One frame read from the bus at `arrived_ns` (through the in-line faults, if any)."""
         if not self.hook:
             self._handle_frame(arrived_ns, msg)
             return
@@ -194,19 +203,19 @@ class EcuNode:
     def _fault_time(self) -> float:
         """The plant's time as the ECU knows it: its last step plus the wall time since
         (so frames held back by a delay fall due even while no PLANT_Speeds gets through)."""
-        since = (time.monotonic_ns() - self._speeds_ns) / 1e9 if self._speeds_ns else 0.0
+        since = (self._clock() - self._speeds_ns) / 1e9 if self._speeds_ns else 0.0
         return max(self.k, 0) * self.loop.control_ns / 1e9 + since
 
     def _release_due(self) -> None:
         if self.hook:
             for frame in self.hook.due(self._fault_time()):
-                self._handle_frame(time.monotonic_ns(), frame)
+                self._handle_frame(self._clock(), frame)
 
     def _handle_frame(self, arrived_ns: int, msg: can.Message) -> None:
         # The step clock judges gaps on the kernel's receive time where the bus gives one, so
         # an ECU that was merely starved (frames waiting in its socket) sees no gap.
         self._kernel_ns = int(msg.timestamp * 1e9) if msg.timestamp else arrived_ns
-        now = time.monotonic_ns() if self.realtime else (self.k + 1) * self.loop.control_ns
+        now = self._clock() if self.realtime else (self.k + 1) * self.loop.control_ns
         self.now_ns = now
         values = self.rx.decode(msg, now)
         if values is not None and msg.arbitration_id == self.heartbeat_id:
@@ -239,7 +248,7 @@ class EcuNode:
             self.sent_before_peer = dict(self.tx.sent)
         lost = self.clock.lost_sync
         k = self.clock.on_speeds(step, self._kernel_ns)
-        self._speeds_ns = time.monotonic_ns()  # handled now (arrival may be a backlog ago)
+        self._speeds_ns = self._clock()  # handled now (arrival may be a backlog ago)
         self._silence_told = False
         if self.clock.lost_sync != lost:
             self.events.emit(Kind.SYNC_LOST, SPEEDS, "step count lost: the 8-bit Step may "
@@ -255,7 +264,7 @@ class EcuNode:
         if self.guard.usable != usable and (self.guard.safe_entries or self.guard.resyncs):
             self._guard_changed(t, now_ns)
         self.tx.send("ECU_Command", command, step=step)
-        self.timing.record(arrived_ns, time.monotonic_ns())
+        self.timing.record(arrived_ns, self._clock())
         if self.realtime:  # in lockstep the plant waits: a late answer is no overrun
             self.overruns.poll(self.timing.overruns, now_ns, t)
         self.laps.mode(self.ecu.mode.name, t, float(self.seen.get("VehicleSpeed", 0.0)))
@@ -269,7 +278,7 @@ class EcuNode:
         data = tuple(f"{n}.timeout" for n in DATA)
         if not self.guard.usable:
             self._safe_since = t
-            subject, cause = self._why_safe(now_ns, t)
+            subject, cause = self._why_safe(now_ns)
             self.events.emit(Kind.SAFE_STATE, subject, cause, SAFE_ACTION, t_s=t,
                              conditions=("safe_state", *data), failed=True)
             return
@@ -280,7 +289,7 @@ class EcuNode:
                          f"{float(self.seen.get('VehicleSpeed', 0.0)):.1f} km/h", t_s=t,
                          conditions=("safe_state", *data), failed=False)
 
-    def _why_safe(self, now_ns: int, t: float) -> tuple[str, str]:
+    def _why_safe(self, now_ns: int) -> tuple[str, str]:
         """(subject, cause) of a safe-state entry."""
         if self.identity.mismatch:
             return "PLANT_Heartbeat", "refused: the plant runs another DBC (its DbcHash)"
@@ -290,10 +299,9 @@ class EcuNode:
             state = self.rx.states[name]
             if state.valid(now_ns):
                 continue
-            if state.fault == "timeout":
-                gap = state.last_gap_ns / 1e9
-                return name, (f"timed out (no frame for {gap * 1e3:.0f} ms, {TIMEOUT_CYCLES} "
-                              f"cycles allowed; last valid at {t - gap:.3f} s)")
+            if state.fault == "timeout":  # wall time: a stalled plant's steps stood still
+                return name, (f"timed out (no frame for {state.last_gap_ns / 1e6:.0f} ms, "
+                              f"{TIMEOUT_CYCLES} cycles allowed)")
             return name, f"not valid ({state.fault or 'no frame yet'}: recovering)"
         return SPEEDS, "not valid"
 
@@ -307,8 +315,8 @@ class EcuNode:
     def _idle_frames(self) -> None:
         """Realtime: cyclic frames on the wall clock. Lockstep: heartbeats until the first step."""
         if self.realtime:
-            self._cyclic_frames(time.monotonic_ns() - self.t0_ns)
-        elif self.k < 0 and self.announce_due.due(time.monotonic_ns() - self.t0_ns):
+            self._cyclic_frames(self._clock() - self.t0_ns)
+        elif self.k < 0 and self.announce_due.due(self._clock() - self.t0_ns):
             self._send_heartbeat()  # so a plant that starts later hears someone is there
 
     def _cyclic_frames(self, clock_ns: int) -> None:

@@ -126,7 +126,7 @@ class PlantNode:
                 command = self._guarded(self._await_command(j, now), now, control_ns / 1e9)
                 for _ in range(steps):
                     self._step(command)
-                self.watch.poll(now, self.plant.t)
+                self.watch.poll(now, now / 1e9)  # lockstep: receiver time is simulated
 
     def run_realtime(self, n_control: int, pacer: Pacer | None = None) -> None:
         """Paced plant steps for `n_control` control steps (`pacer`: the 1 ms one, or a
@@ -136,21 +136,25 @@ class PlantNode:
         self.timing = pacer.stats
         pacer.start()
         self._receiver(pacer.t0_ns)
-        steps = self.loop.steps_per_control
         with self.wall.from_ns(pacer.t0_ns):
-            for tick in range(n_control * steps):
+            for tick in range(n_control * self.loop.steps_per_control):
                 pacer.wait()
                 self.stop.check()
-                now = self.now_ns = time.monotonic_ns()
-                self._receive_pending(now)
-                control = tick % steps == 0
-                if control:
-                    self._send_control(tick // steps)
-                self._send_cyclic(tick * self.loop.plant_ns)
-                self._step(self._current_command(now))
-                if control:
-                    self.watch.poll(now, self.plant.t)
-                    self.overruns.poll(self.timing.overruns, now, self.plant.t)
+                self.tick(tick, time.monotonic_ns())
+
+    def tick(self, tick: int, now_ns: int) -> None:
+        """One paced plant step (number `tick`) at receiver time `now_ns`: what came in, the
+        frames due, the step with the command in force, and what the receiver tells."""
+        self.now_ns, t = now_ns, self.plant.t
+        self._receive_pending(now_ns)
+        control = tick % self.loop.steps_per_control == 0
+        if control:
+            self._send_control(tick // self.loop.steps_per_control)
+        self._send_cyclic(tick * self.loop.plant_ns)
+        self._step(self._current_command(now_ns))
+        if control:  # told at the tick's own time, the time `now_ns` was read at
+            self.watch.poll(now_ns, t)
+            self.overruns.poll(self.timing.overruns, now_ns, t)
 
     # -- start-up -----------------------------------------------------------------------
     def await_peer(self) -> None:
