@@ -1,7 +1,7 @@
 """`python -m benchmarks.soak`: hours on the bench, real time, a fault plan replayed every lap.
 
     .ci/host-only python -m benchmarks.soak --minutes 60     # the README's figures
-    .ci/host-only python -m benchmarks.soak --minutes 3      # a look (4 laps)
+    .ci/host-only python -m benchmarks.soak --laps 4         # a look (3 minutes)
 
 It runs `hevhil run --clock realtime --duration MINUTES*60 --faults faults/soak_lap.yaml
 --log OUT/soak.blf` (the drive cycle repeats: 45 s laps, EV -> hybrid -> EV each) and beside
@@ -27,8 +27,10 @@ from benchmarks import cyclictest, machine, soak_checks, soak_report
 from benchmarks.procs import ROOT, child_env
 from hevhil import console
 from hevhil.analysis.logcheck import check_log
+from hevhil.config import load_config
 from hevhil.harness.supervisor import Child, module_argv
 from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.drive_cycle import DriveCycle
 from hevhil.runtime.nodes import LoopTiming
 
 SAMPLE_S = 5.0
@@ -70,11 +72,12 @@ def _cpu_times() -> list[int]:
         return [int(x) for x in stat.readline().split()[1:]]
 
 
-def soak(minutes: float, out: Path, plan: Path, config: Path | None,
+def soak(duration: float, out: Path, plan: Path, config: Path | None,
          baseline: bool) -> dict[str, Any]:
-    """Run the soak and gather everything it is judged by (see the module docstring)."""
+    """Run the soak for `duration` s and gather everything it is judged by (see the module
+    docstring)."""
     out.mkdir(parents=True, exist_ok=True)
-    duration = minutes * 60.0
+    minutes = duration / 60.0
     log, summary = out / "soak.blf", out / "run.json"
     argv = ["run", "--clock", "realtime", "--duration", f"{duration:g}", "--faults", str(plan),
             "--log", str(log), "--summary", str(summary), "--peer-timeout", "30"]
@@ -152,14 +155,19 @@ def render(report: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.soak", description=__doc__)
-    parser.add_argument("--minutes", type=float, default=60.0)
+    length = parser.add_mutually_exclusive_group()
+    length.add_argument("--minutes", type=float, default=60.0,
+                        help="how long (default: %(default)s; the shipped cycle: 80 laps)")
+    length.add_argument("--laps", type=int, help="how many laps of the config's drive cycle")
     parser.add_argument("--out", type=Path, default=ROOT / "bench-results" / "soak")
     parser.add_argument("--faults", type=Path, default=DEFAULT_PLAN)
     parser.add_argument("--config", type=Path, help="config folder (default: the shipped one)")
     parser.add_argument("--no-baseline", action="store_true", help="no cyclictest beside it")
     args = parser.parse_args(argv)
     console.setup("soak")
-    report = soak(args.minutes, args.out, args.faults, args.config, not args.no_baseline)
+    cycle = DriveCycle(load_config(args.config).scenario.drive_cycle)
+    duration = args.laps * cycle.lap_s if args.laps else args.minutes * 60.0
+    report = soak(duration, args.out, args.faults, args.config, not args.no_baseline)
     (args.out / "soak.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     text = render(report)
     (args.out / "soak.md").write_text(text, encoding="utf-8")

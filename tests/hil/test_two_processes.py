@@ -164,7 +164,7 @@ def test_sigterm_stops_both_nodes_with_no_orphan(long_run: Child) -> None:
     nodes = _children(long_run.pid)
     long_run.signal(signal.SIGTERM)
     long_run.wait_for("stopping both nodes", timeout_s=5)
-    assert long_run.wait(10) != 0
+    assert long_run.wait(10) == 128 + signal.SIGTERM
     assert not any(_alive(pid) for pid in nodes.values())
 
 
