@@ -166,12 +166,15 @@ class EcuNode:
         """The receiver's time: monotonic in realtime, the step's in lockstep."""
         return self._clock() if self.realtime else (self.k + 1) * self.loop.control_ns
 
-    def _event_time(self) -> float:
-        """Simulated time for an event: the step's, and in realtime the wall time since."""
-        return self._fault_time() if self.realtime else self.loop.step_time(max(self.k, 0))
+    def _event_time(self) -> float | None:
+        """Simulated time for an event: the step's, and in realtime the wall time since;
+        None before the step count is known (a rejoining ECU's first events)."""
+        if self.k < 0:
+            return None
+        return self._fault_time() if self.realtime else self.loop.step_time(self.k)
 
     def _poll_watch(self) -> None:
-        self.watch.poll(self._receiver_now(), self._event_time())
+        self.watch.poll(self._receiver_now(), self._event_time())  # None: before step 0
 
     def poll(self) -> None:
         """No frame came for a while: the receiver's timeouts and bursts, and the plant's
@@ -189,7 +192,7 @@ class EcuNode:
         if state.last_good_ns is None or now - state.last_good_ns <= state.timeout_ns:
             return
         self._silence_told = True
-        self.events.emit(Kind.RX_TIMEOUT, SPEEDS, timed_out(state, now, self._event_time()),
+        self.events.emit(Kind.RX_TIMEOUT, SPEEDS, timed_out(state, now, self._fault_time()),
                          SILENT_ACTION, conditions=(f"{SPEEDS}.timeout",), failed=True)
 
     def handle(self, arrived_ns: int, msg: can.Message) -> None:
@@ -234,7 +237,8 @@ class EcuNode:
             k = self.clock.k
             self.events.emit(Kind.RESYNC, "PLANT_Heartbeat",
                              f"step count synchronised from the heartbeat phase: k={k}",
-                             "answering PLANT_Speeds again")
+                             "answering PLANT_Speeds again",
+                             t_s=None if k is None else self.loop.step_time(k))
             if k is not None and k < before:
                 self.events.emit(Kind.RESTART, "PLANT",
                                  f"restarted: its step count began again (k={k} after "

@@ -61,10 +61,10 @@ class BurstReport:
         return ", ".join(f"{kind} {n}" for kind, n in sorted(self.counts.items()))
 
     def since(self) -> str:
-        """'since t=5.120 s', or without a simulated time 'in 0.200 s'."""
+        """'since t=5.120 s' ('at' for one frame); without a simulated time 'in 0.200 s'."""
         if self.first_s is None:
-            return f"in {self.span_ns / 1e9:.3f} s"
-        return f"since t={self.first_s:.3f} s"
+            return f"in {self.span_ns / 1e9:.3f} s" if self.total > 1 else "once"
+        return f"{'since' if self.total > 1 else 'at'} t={self.first_s:.3f} s"
 
 
 @dataclass

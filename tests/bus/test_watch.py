@@ -171,6 +171,7 @@ def test_overruns_are_one_line_per_burst(late: int) -> None:
     watch.poll(late, 10 * MS + QUIET_NS, 0.26)
     (event,) = seen
     assert event.kind is Kind.OVERRUNS and event.conditions == ("loop_overruns",)
-    plural = "s" if late > 1 else ""
-    assert event.cause == f"{late} step{plural} a period or more late since t=0.010 s"
+    many = late > 1
+    assert event.cause == (f"{late} step{'s' if many else ''} a period or more late "
+                           f"{'since' if many else 'at'} t=0.010 s")
     assert event.data == {"overruns": late}

@@ -180,8 +180,8 @@ def test_an_ecu_that_rejoins_says_so_at_once(buses) -> None:
     ecu = Ecu(buses[0], rejoin=True)
     (event,) = ecu.io.event_log.events
     assert event.kind is Kind.RESTART and event.line() == (
-        f"t=0.000 s ({AT}) ECU rejoining a run under way (--rejoin): safe state until two "
-        "PLANT_Heartbeats give the step count")
+        f"({AT}) ECU rejoining a run under way (--rejoin): safe state until two "
+        "PLANT_Heartbeats give the step count")  # no simulated time: it does not know it yet
 
 
 # -- how a run ends ----------------------------------------------------------------------------
