@@ -30,7 +30,7 @@ from ecu_node.safety import EcuGuard, StepClock, StepPhase
 from hevhil.errors import ConfigError
 from hevhil.protocol.codec import Decoder
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
-from hevhil.runtime.clock import LatenessStats
+from hevhil.runtime.clock import LatenessStats, WallClock
 from hevhil.runtime.drive_cycle import DriveCycle
 from hevhil.runtime.events import Kind
 from hevhil.runtime.fault_plan import FaultHook
@@ -41,7 +41,6 @@ from hevhil.runtime.nodes import (
     DbcIdentity,
     Started,
     Transmitter,
-    WallClock,
     heartbeat,
     safe_command,
 )

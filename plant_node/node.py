@@ -26,7 +26,7 @@ from typing import Any
 from hevhil.protocol.codec import Decoder
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
 from hevhil.runtime import metrics
-from hevhil.runtime.clock import LatenessStats, Pacer
+from hevhil.runtime.clock import LatenessStats, Pacer, WallClock
 from hevhil.runtime.drive_cycle import DriveCycle
 from hevhil.runtime.events import Kind
 from hevhil.runtime.fault_plan import FaultHook
@@ -37,7 +37,6 @@ from hevhil.runtime.nodes import (
     DbcIdentity,
     Started,
     Transmitter,
-    WallClock,
     heartbeat,
     safe_command,
 )

@@ -8,6 +8,7 @@ late steps back to back so simulated time stays on the grid, and counts them.
 
 `LatenessStats` is pure (times are passed in) so it is unit-tested without a clock; its
 memory stays bounded over an hour's run (raw samples up to a cap, then 1 us bins).
+`WallClock` is the wall time a node's loop ran, however the loop ended.
 `realtime_setup()` asks for SCHED_FIFO and a 1 ns timer slack and reports in one line what
 it got; neither is required (an unprivileged container gets neither).
 """
@@ -141,6 +142,38 @@ class Pacer:
         self.stats.record(deadline, self._clock())
         k, self.k = self.k, self.k + 1
         return k
+
+
+class WallClock:
+    """The wall time of a node's loop, `with` it: from its start to its end however it ends
+    (a node stopped by a signal reports how long it ran), or to now while it runs; `on_end`
+    is called as the loop ends (the laps' last memory reading)."""
+
+    def __init__(self, on_end: Callable[[], None] = lambda: None) -> None:
+        self.start_ns: int | None = None
+        self.end_ns: int | None = None
+        self._from: int | None = None
+        self._on_end = on_end
+
+    def from_ns(self, start_ns: int) -> WallClock:
+        """Count from `start_ns` (a pacer's origin) rather than from entering."""
+        self._from = start_ns
+        return self
+
+    def __enter__(self) -> WallClock:
+        self.start_ns = self._from if self._from is not None else time.monotonic_ns()
+        self.end_ns = None
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.end_ns = time.monotonic_ns()
+        self._on_end()
+
+    def seconds(self) -> float:
+        if self.start_ns is None:
+            return 0.0
+        end = self.end_ns if self.end_ns is not None else time.monotonic_ns()
+        return (end - self.start_ns) / 1e9
 
 
 def realtime_setup() -> str:

@@ -19,7 +19,6 @@ import argparse
 import json
 import logging
 import math
-import time
 from collections import Counter
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -287,38 +286,6 @@ def run_laps(args: argparse.Namespace, config: Config, dbc: Dbc,
         raise ConfigError(f"{faults.path}: the plan ends at {faults.end:g} s, after the "
                           f"{lap_s:g} s lap it is replayed in (a run of {laps} laps)")
     return laps
-
-
-class WallClock:
-    """The wall time of a node's loop, `with` it: from its start to its end however it ends
-    (a node stopped by a signal reports how long it ran), or to now while it runs; `on_end`
-    is called as the loop ends (the laps' last memory reading)."""
-
-    def __init__(self, on_end: Callable[[], None] = lambda: None) -> None:
-        self.start_ns: int | None = None
-        self.end_ns: int | None = None
-        self._from: int | None = None
-        self._on_end = on_end
-
-    def from_ns(self, start_ns: int) -> WallClock:
-        """Count from `start_ns` (a pacer's origin) rather than from entering."""
-        self._from = start_ns
-        return self
-
-    def __enter__(self) -> WallClock:
-        self.start_ns = self._from if self._from is not None else time.monotonic_ns()
-        self.end_ns = None
-        return self
-
-    def __exit__(self, *exc_info: object) -> None:
-        self.end_ns = time.monotonic_ns()
-        self._on_end()
-
-    def seconds(self) -> float:
-        if self.start_ns is None:
-            return 0.0
-        end = self.end_ns if self.end_ns is not None else time.monotonic_ns()
-        return (end - self.start_ns) / 1e9
 
 
 class Cyclic:
