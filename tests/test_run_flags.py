@@ -10,7 +10,7 @@ NODE_TOKENS = ["-i", "udp_multicast", "--bus-kwargs", "port=5000", "--clock", "r
                "--case", "II", "--config", "config", "--dbc", "dbc/hev_powertrain.dbc",
                "--duration", "3", "--peer-timeout", "7", "--rejoin", "--faults", "plan.yaml",
                "-q", "--debug"]
-RUN_ONLY = ["--timeout", "60", "--json", "--log", "run.log"]
+RUN_ONLY = ["--timeout", "60", "--json", "--summary", "run.json", "--log", "run.log"]
 SHARED = ("interface", "bus_kwargs", "clock", "case", "config", "dbc", "duration",
           "peer_timeout", "rejoin", "faults", "verbosity", "debug")
 
@@ -26,3 +26,10 @@ def test_the_nodes_read_the_forwarded_flags_as_hevhil_run_read_them() -> None:
     node = node_parser("plant_node", "").parse_args(forwarded([*NODE_TOKENS, *RUN_ONLY]))
     assert {d: getattr(node, d) for d in SHARED} == {d: getattr(run, d) for d in SHARED}
     assert node.faults is not None and node.rejoin  # the two the runner used to drop
+
+
+def test_repeat_is_a_node_flag_forwarded_as_typed_and_excludes_duration() -> None:
+    tokens = ["--clock", "lockstep", "--repeat", "3", "--summary", "run.json"]
+    assert forwarded(tokens) == ["--clock", "lockstep", "--repeat", "3"]
+    node = node_parser("ecu_node", "").parse_args(forwarded(tokens))
+    assert node.repeat == 3 and node.duration is None

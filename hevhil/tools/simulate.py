@@ -14,6 +14,7 @@ from hevhil.analysis.paper import CASE_NAMES, METRIC_COLUMNS, TABLE5
 from hevhil.config import load_config
 from hevhil.harness.simulate import simulate
 from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.drive_cycle import check_laps
 from hevhil.runtime.node_cli import DEFAULT_CASE, shipped_cases
 
 
@@ -31,6 +32,8 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
 def run_simulate(args: argparse.Namespace) -> int:
     dbc = load_dbc()  # the DBC the in-process link encodes with
     config = load_config(args.config)
+    check_laps(config.scenario.drive_cycle, config.scenario.duration_s,
+               dbc.control_period_ns / 1e9, f"{config.folder}/scenario.yaml")
     cases = dbc.cases if args.all else (args.case,)
     results = [simulate(config, case, quantise=not args.no_quantise).summary()
                for case in cases]
