@@ -23,6 +23,7 @@ from hevhil.runtime.node_cli import (
     OneLineParser,
     console_flags,
 )
+from hevhil.runtime.stop import Stopped
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +83,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
+    except Stopped as exc:  # a second signal while a run was stopping
+        log.info("stopped by %s at once (exit status %d)", exc.name, exc.status)
+        return exc.status
 
 
 if __name__ == "__main__":
