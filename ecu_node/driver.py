@@ -4,7 +4,9 @@ A PI on the vehicle speed error plus a feedforward of the road load and of the c
 acceleration, through a first-order pedal lag (a driver's foot is not a step). Its bandwidth
 sits well below the driveline's first torsional mode (1.4 Hz locked, 2.3 Hz open): a speed loop
 closed through the soft shaft, measured at the wheels and acting at the motor, is stable only if
-it has little gain left at the mode (controllers.yaml gives the margins).
+it has little gain left at the mode (controllers.yaml gives the margins). Stopped with the
+cycle at rest, the driver holds the bus (no torque, the PI reset): a stop in a repeated cycle
+does not creep backwards on a PI wound up against a speed signal that cannot go below 0.
 """
 
 from __future__ import annotations
@@ -18,11 +20,15 @@ from ecu_node.params import Nominal, road_torque
 from ecu_node.pi import pi_step
 from hevhil.compiled import RecordView, f8, fields, jit, params_record, record
 
-TERMS = ("p", "i", "ff", "saturated", "intent")
+TERMS = ("p", "i", "ff", "saturated", "intent", "hold")
 OPTIONAL = ("a_smooth", "demand")  # NaN until the first step
 # the filtered target acceleration [m/s^2], the demand after the pedal lag [Nm at the wheels],
 # the speed error's integral [m], the last step's terms
 STATE = np.dtype([*fields("a_smooth", "demand", "integral"), ("terms", f8, (len(TERMS),))])
+
+# At rest, told to stay at rest: below this the bus stands (PLANT_Speeds' VehicleSpeed comes in
+# 0.05 km/h steps and stops at 0, so a bus creeping backwards reads 0: a PI on it would wind up).
+STANDSTILL = 0.1 / 3.6  # m/s
 
 
 @dataclass(frozen=True)
@@ -38,6 +44,8 @@ class DriverParams:
 def driver_step(s: Any, p: Any, n: Any, v: float, v_target: float, a_target: float,
                 dt: float) -> float:
     """The wheel torque demand [Nm], clamped, anti-windup (p: DriverParams, n: Nominal)."""
+    if v_target <= 0.0 and a_target <= 0.0 and v < STANDSTILL:
+        return hold(s, a_target)
     if np.isnan(s.a_smooth):
         s.a_smooth = a_target
     s.a_smooth += dt / (p.accel_filter + dt) * (a_target - s.a_smooth)
@@ -53,7 +61,21 @@ def driver_step(s: Any, p: Any, n: Any, v: float, v_target: float, a_target: flo
     s.demand += dt / (p.pedal_lag + dt) * (u - s.demand)
     s.terms[0], s.terms[1], s.terms[2], s.terms[3], s.terms[4] = (p_term, i_term, ff,
                                                                   saturated, u)
+    s.terms[5] = 0.0
     return s.demand
+
+
+@jit
+def hold(s: Any, a_target: float) -> float:
+    """A driver at a stop holds the bus with the service brake (the DBC has no brake
+    request): no torque, nothing wound up for the start. At the cycle's start (the bus at
+    rest, the target 0) the PI would give 0 all the same."""
+    if np.isnan(s.a_smooth):
+        s.a_smooth = a_target
+    s.integral = 0.0
+    s.demand = 0.0
+    s.terms[4], s.terms[5] = 0.0, 1.0  # the intent; the hold (p, i, ff: the last step's)
+    return 0.0
 
 
 @jit

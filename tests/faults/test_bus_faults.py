@@ -19,6 +19,7 @@ from hevhil.canio.bus import free_udp_port
 from hevhil.canio.recording import read_log
 from hevhil.harness.supervisor import Child
 from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime.node_cli import EXIT_SAFE_STATE
 
 START_S = 60
 DBC = load_dbc()
@@ -46,10 +47,10 @@ def inject(tmp_path: Path, port: int, plan: str) -> dict:
     return read(out)
 
 
-def finish(*children: Child) -> None:
+def finish(*children: Child, status: int = 0) -> None:
     try:
         for each in children:
-            assert each.wait(120) == 0, each.lines[-8:]
+            assert each.wait(120) == status, each.lines[-8:]
     finally:
         for each in children:
             each.kill()
@@ -125,8 +126,10 @@ def test_junk_forged_replayed_and_masquerading_frames(tmp_path: Path) -> None:
     assert steps["corrupt"]["sent"] > 50 and command["wrong_sequence"] >= 1  # counter jumps
     # The masquerade: each forged next frame passes E2E, so the real one is REPEATED; and a
     # late copy never moved the ECU's step count (it finished with the plant, step for step).
+    # Whether a late copy got past E2E at all (then counted in stale_steps) is the host's
+    # timing; the step clock's test rejects one deterministically.
     assert steps["freeze"]["sent"] > 100 and speeds["repeated"] >= 10
-    assert ecu_sum["control_steps"] == 7000 and ecu_sum["safety"]["stale_steps"] >= 1
+    assert ecu_sum["control_steps"] == 7000
 
 
 @pytest.mark.slow
@@ -156,11 +159,13 @@ def test_a_dbc_mismatch_refuses_to_actuate_on_both_nodes(tmp_path: Path) -> None
                "--dbc", str(other), "--summary", str(tmp_path / "ecu.json"))
     plant = child("plant_node", *bus_flags(port), "--clock", "lockstep", "--duration", "1",
                  "--summary", str(tmp_path / "plant.json"))
-    finish(plant, ecu)
+    finish(plant, ecu, status=EXIT_SAFE_STATE)  # both ran to the end, refusing: status 3
     plant_sum, ecu_sum = read(tmp_path / "plant.json"), read(tmp_path / "ecu.json")
-    said = [line for line in plant.lines if "DBC mismatch" in line]
-    assert len(said) == 1 and "refusing to actuate" in said[0]
-    assert any("DBC mismatch" in line for line in ecu.lines)
+    said = [line for line in plant.lines if "is not ours" in line]
+    assert len(said) == 1 and said[0].endswith(": refusing to actuate")
+    assert f"ECU_Heartbeat DbcHash {load_dbc(other).hash32:08x} is not ours" in said[0]
+    assert any("is not ours" in line for line in ecu.lines)
+    assert any("run ended in the safe state: exit status 3" in line for line in plant.lines)
     assert plant_sum["safety"]["dbc_identity"]["mismatch"] is True
     assert ecu_sum["safety"]["dbc_mismatch"] is True
     assert plant_sum["safety"]["state"] == "safe"
