@@ -1,10 +1,11 @@
 """How the hot path is compiled: one decorator, and state and parameters as numpy records.
 
 Every kernel of the plant, the ECU, the codec and the in-process loop is a plain function under
-`jit` (numba's ``njit(cache=True)``): compiled on its first call, the machine code kept on disk
+`jit` (numba's ``njit``, cached): compiled on its first call, the machine code kept on disk
 beside the source (``__pycache__``, or ``NUMBA_CACHE_DIR``), so the next process loads it instead
-of compiling. ``NUMBA_DISABLE_JIT=1`` runs the very same functions as Python (for debugging, and
-where compiling does not pay: the TCG virtual machine of ``.ci/vcan-vm``).
+of compiling; a change to any file of KERNEL_SOURCES compiles everything again.
+``NUMBA_DISABLE_JIT=1`` runs the very same functions as Python (for debugging, and where
+compiling does not pay: the TCG virtual machine of ``.ci/vcan-vm``).
 
 State and parameters live in numpy structured records (one-element arrays of a structured
 dtype, fields by name, records nested as the parts are): a kernel reads ``p.j_e`` and writes
@@ -22,27 +23,84 @@ Python costs about 0.5 us (a NamedTuple of 50 floats costs 4 us, being unboxed f
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Iterable
+from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
+from numba import config as numba_config
 from numba import njit
+from numba.core import caching
 
 F = TypeVar("F", bound=Callable[..., Any])
 f8 = np.float64
+# Every source a kernel's machine code depends on (folders: every module in them), relative
+# to the folder holding the packages. numba invalidates a cached kernel only when its own
+# file changes, not when a kernel it calls from another file does, nor a constant it took
+# from one (ClutchState.LOCKED); the cache here is keyed on all of these files at once.
+KERNEL_SOURCES = ("hevhil/compiled.py", "hevhil/numeric.py", "hevhil/runtime/drive_cycle.py",
+                  "hevhil/protocol/tables.py", "plant_node", "ecu_node")
+
+
+@functools.cache
+def sources_stamp() -> tuple[tuple[str, int, int], ...]:
+    """(path, mtime ns, size) of every file of KERNEL_SOURCES, read once per process."""
+    root = Path(__file__).resolve().parents[1]
+    files: list[Path] = []
+    for name in KERNEL_SOURCES:
+        path = root / name
+        files += sorted(path.rglob("*.py")) if path.is_dir() else [path]
+    stats = ((f.relative_to(root).as_posix(), f.stat()) for f in files)
+    return tuple((name, st.st_mtime_ns, st.st_size) for name, st in stats)
+
+
+class _SourcesStamped:
+    """A numba cache locator whose freshness stamp covers KERNEL_SOURCES."""
+
+    def get_source_stamp(self) -> Any:
+        return super().get_source_stamp(), sources_stamp()  # type: ignore[misc]
+
+
+class _CacheImpl(caching.CompileResultCacheImpl):
+    # numba's own locators, in its order (NUMBA_CACHE_DIR, __pycache__, the user's cache)
+    _locator_classes: list[Any] = [type(f"Stamped{cls.__name__}", (_SourcesStamped, cls), {})
+                        for cls in (caching.UserProvidedCacheLocator,
+                                    caching.InTreeCacheLocator,
+                                    caching.UserWideCacheLocator)]
+
+
+class _FunctionCache(caching.FunctionCache):
+    _impl_class = _CacheImpl
 
 
 def jit(fn: F) -> F:
-    """numba's ``njit(cache=True)``: compiled once, kept on disk."""
-    compiled: F = njit(cache=True)(fn)  # type: ignore[assignment] # a dispatcher calls as fn
-    return compiled
+    """numba's ``njit`` with its on-disk cache keyed on KERNEL_SOURCES: compiled once, kept
+    on disk (uncompiled under ``NUMBA_DISABLE_JIT=1``: `fn` itself)."""
+    compiled: Any = njit(fn)
+    if hasattr(compiled, "py_func"):  # a dispatcher (not fn: the JIT is on)
+        # what Dispatcher.enable_caching() sets, with our cache class (numba has no hook)
+        compiled._cache = _FunctionCache(compiled.py_func)  # noqa: SLF001
+    return compiled  # a dispatcher calls as fn
 
 
 def record(dtype: np.dtype[Any]) -> np.ndarray:
     """One zeroed record of `dtype` (a one-element array: it crosses into kernels by
-    reference)."""
-    return np.zeros(1, dtype=dtype)
+    reference). Uncompiled (``NUMBA_DISABLE_JIT=1``) it is a ``np.recarray``, whose elements
+    read and write fields as attributes (``s.w_e``) the way compiled code does."""
+    rec = np.zeros(1, dtype=dtype)
+    return rec.view(np.recarray) if jit_disabled() else rec
+
+
+def jit_disabled() -> bool:
+    """Whether ``NUMBA_DISABLE_JIT`` is on (numba's config read it at import)."""
+    return bool(vars(numba_config).get("DISABLE_JIT", 0))
+
+
+def cache_dir() -> str:
+    """``NUMBA_CACHE_DIR``, or '' where the cache sits beside the sources."""
+    return str(vars(numba_config).get("CACHE_DIR", ""))
 
 
 def fields(*names: str) -> list[tuple[str, type]]:

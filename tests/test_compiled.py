@@ -1,0 +1,30 @@
+"""The compiled kernels' cache is keyed on every source their machine code depends on."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+from hevhil.compiled import KERNEL_SOURCES, sources_stamp
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _defines_kernels(path: Path) -> bool:
+    """Whether a module decorates a function with `jit` (hevhil.compiled's)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    return any(isinstance(d, ast.Name) and d.id == "jit"
+               for node in ast.walk(tree) if isinstance(node, ast.FunctionDef)
+               for d in node.decorator_list)
+
+
+def test_every_module_with_kernels_is_in_the_cache_stamp() -> None:
+    stamped = {name for name, _, _ in sources_stamp()}
+    with_kernels = {p.relative_to(ROOT).as_posix()
+                    for package in ("hevhil", "plant_node", "ecu_node")
+                    for p in (ROOT / package).rglob("*.py") if _defines_kernels(p)}
+    assert with_kernels, "no kernel found: the scan is broken"
+    assert with_kernels <= stamped, f"add to KERNEL_SOURCES: {sorted(with_kernels - stamped)}"
+    # the constants the kernels take from elsewhere (numba bakes globals in)
+    assert "hevhil/protocol/tables.py" in stamped and "ecu_node/params.py" in stamped
+    assert all((ROOT / name).exists() for name in KERNEL_SOURCES)
