@@ -34,6 +34,11 @@ ENV PATH=/opt/venv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     HEVHIL_DBC=/opt/hevhil/dbc/hev_powertrain.dbc \
     HEVHIL_CONFIG=/opt/hevhil/config
+# The compiled kernels' cache, warmed here at build: a container starts its nodes on loaded
+# machine code instead of compiling for tens of seconds. numba uses a cache directory only
+# if it can write to it, and compose may run the nodes as the owner of ./runs: hence a+rwX.
+ENV NUMBA_CACHE_DIR=/opt/hevhil/numba-cache
+RUN /opt/venv/bin/python -m hevhil.harness.warm && chmod -R a+rwX /opt/hevhil/numba-cache
 # /runs is where compose mounts ./runs for summaries and frame logs.
 RUN useradd --uid 10001 --user-group --create-home --shell /usr/sbin/nologin hevhil \
     && mkdir -p /runs && chown hevhil:hevhil /runs

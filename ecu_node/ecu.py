@@ -134,6 +134,11 @@ class Ecu:
         out = kernel.control_step(self.st, self.params, self.cycle.table, meas, float(t))
         return dict(zip(COMMAND, out, strict=True))
 
+    def warm_up(self) -> None:
+        """Load (or compile) the control step's machine code now, on a copy of the state: a
+        node calls it before its loop, so the first answer does not pay for it."""
+        kernel.control_step(self.st.copy(), self.params, self.cycle.table, (0.0,) * 6, 0.0)
+
     @property
     def mode(self) -> Mode:
         return Mode(int(self.st[0]["mode"]))

@@ -72,6 +72,7 @@ class EcuNode:
         config, dbc = started.config, started.dbc
         self.loop = started.timing
         self.ecu = Ecu(config, EcuProtocol.from_dbc(dbc), case)
+        self.ecu.warm_up()  # the compiled step loaded before the first frame, not in it
         self.case_code = dbc.case_code(case)
         self.guard = EcuGuard(self.ecu, safe_command(dbc), dbc.code("ClutchState", "LOCKED"))
         self.events = started.events

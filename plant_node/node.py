@@ -66,6 +66,7 @@ class PlantNode:
         self.cycle = DriveCycle(scenario.drive_cycle)
         self.slope = math.atan(scenario.slope_percent / 100.0)
         self.plant = Plant(started.config.vehicle, initial_speed_kmh=self.cycle.initial_kmh)
+        self.plant.warm_up()  # the compiled step loaded before the first frame, not in it
         dbc = started.dbc
         self.events = started.events
         self.events.sim_time = lambda: self.plant.t

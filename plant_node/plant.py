@@ -100,6 +100,13 @@ class Plant:
         stepper.step(self.st, self.record, cmd, float(dt), float(slope))
         self._measured = None
 
+    def warm_up(self) -> None:
+        """Load (or compile) the step's machine code now, on a copy of the state: a node
+        calls it before its loop, so the first paced step does not pay for it."""
+        scratch = self.st.copy()
+        stepper.step(scratch, self.record, (0.0, 0.0, 0.0, 0.0, 0.0), 1e-3, 0.0)
+        stepper.measure(scratch, self.record)
+
     def measurements(self) -> dict[str, float]:
         """PLANT_* signals in DBC units, from the state at the end of the last step.
 

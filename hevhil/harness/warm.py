@@ -1,0 +1,42 @@
+"""`python -m hevhil.harness.warm`: every kernel a run uses compiled (or loaded) once, so the
+on-disk cache is warm before anything starts nodes against a deadline.
+
+numba keeps the machine code beside the sources (``__pycache__``) or in ``NUMBA_CACHE_DIR``;
+a process that finds it there loads it in well under a second, one that does not compiles
+for tens of seconds (`python -m benchmarks` reports both). CI runs this after installing,
+the Docker image at build, the test suite once per session (tests/conftest.py).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from hevhil.compiled import cache_dir, jit_disabled
+from hevhil.config import Config, load_config
+from hevhil.config.paths import default_config_dir
+from hevhil.harness.simulate import simulate
+from hevhil.protocol.dbc import load_dbc
+
+SHORT_S = 0.1  # long enough for every mode's branch to be typed: all are, by the first call
+
+
+def warm_up(config: Config | None = None) -> float:
+    """A short in-process run of every case (the nodes' step, measure and set-up kernels);
+    the seconds it took."""
+    config = load_config(default_config_dir()) if config is None else config
+    started = time.perf_counter()
+    for case in load_dbc().cases:
+        simulate(config, case, duration_s=SHORT_S)
+    return time.perf_counter() - started
+
+
+def main() -> int:
+    where = cache_dir() or "beside the sources (__pycache__)"
+    mode = "off (NUMBA_DISABLE_JIT)" if jit_disabled() else f"cache {where}"
+    print(f"hevhil.harness.warm: kernels compiled or loaded in {warm_up():.1f} s; {mode}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
