@@ -1,8 +1,10 @@
 """`python -m benchmarks [--quick] [--out DIR]`: every section, then bench.json and bench.md.
 
 Full run (the README's figures): 30 s per loop-lateness measurement (x 3 loops x 2 policies),
-a 30 s realtime HIL run, the 30 s scenario per case in process and in lockstep, the sweep,
-and a realtime run with the dashboard off, on, off, on for 10 s each.
+a 30 s realtime HIL run, the 30 s scenario per case in process and in lockstep, compiled and
+again uncompiled (NUMBA_DISABLE_JIT=1, the figure before the compiled hot path), node start-up
+cold / warm / uncompiled, the sweep, and a realtime run with the dashboard off, on, off, on for
+10 s each.
 `--quick` (CI: proves the benchmarks still run, whole run well under a minute) shortens
 everything to fractions of a second and skips the sweep; its figures mean nothing.
 """
@@ -18,6 +20,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from benchmarks import (
+    baseline,
     busload_bench,
     codec_bench,
     dashboard_bench,
@@ -26,6 +29,7 @@ from benchmarks import (
     machine,
     report,
     speed,
+    startup,
     sweep_bench,
 )
 from hevhil import console
@@ -36,9 +40,11 @@ from hevhil.runtime.nodes import jsonable
 
 log = logging.getLogger(__name__)
 FULL = {"loop_s": 30.0, "realtime_s": 30.0, "scenario_s": None, "lockstep_s": None,
-        "codec_frames": 2000, "sweep": True, "dashboard_phase_s": 10.0}
+        "codec_frames": 2000, "sweep": True, "dashboard_phase_s": 10.0,
+        "startup": ("cold", "warm", "uncompiled")}
 QUICK = {"loop_s": 0.4, "realtime_s": 0.6, "scenario_s": 0.2, "lockstep_s": 0.4,
-         "codec_frames": 50, "sweep": False, "dashboard_phase_s": 0.5}
+         "codec_frames": 50, "sweep": False, "dashboard_phase_s": 0.5,
+         "startup": ("warm",)}  # cold compiles for a minute: not in the smoke run
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -81,6 +87,12 @@ def run(quick: bool, out: Path, cases: tuple[str, ...]) -> dict:
     result["realtime"] = _step("realtime HIL run", hil.realtime, size["realtime_s"], out)
     result["lockstep"] = _step("lockstep HIL run", hil.lockstep,
                                size["lockstep_s"] or scenario_s, out)
+    result["uncompiled"] = (_step("the same uncompiled (NUMBA_DISABLE_JIT=1)",
+                                  baseline.measure, tuple(dict.fromkeys((*cases, "III"))),
+                                  scenario_s, size["lockstep_s"] or scenario_s,
+                                  out / "uncompiled") if not quick
+                            else {"skipped": "--quick"})
+    result["startup"] = _step("node start-up", startup.run, out, size["startup"])
     result["sweep"] = (_step("sweep", sweep_bench.run, out) if size["sweep"]
                        else {"skipped": "--quick"})
     result["dashboard"] = _step("dashboard beside a realtime run", dashboard_bench.run,

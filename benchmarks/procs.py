@@ -23,9 +23,10 @@ __all__ = ["ROOT", "Child", "Finished", "finish_all", "module_argv", "peak_rss_m
            "run_module", "start"]
 
 
-def child_env() -> dict[str, str]:
-    """This checkout first on PYTHONPATH, so `benchmarks` and the nodes import from it."""
-    env = dict(os.environ)
+def child_env(extra: dict[str, str] | None = None) -> dict[str, str]:
+    """This checkout first on PYTHONPATH, so `benchmarks` and the nodes import from it;
+    `extra` on top (e.g. NUMBA_DISABLE_JIT)."""
+    env = {**os.environ, **(extra or {})}
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
     return env
 
@@ -38,9 +39,9 @@ class Finished:
     output: str
 
 
-def start(argv: Sequence[str], log: Path) -> Child:
-    """`argv` from the checkout, its output to `log` (and kept)."""
-    return Child(log.stem, argv, cwd=ROOT, env=child_env(), log=log)
+def start(argv: Sequence[str], log: Path, env: dict[str, str] | None = None) -> Child:
+    """`argv` from the checkout, its output to `log` (and kept); `env` added to ours."""
+    return Child(log.stem, argv, cwd=ROOT, env=child_env(env), log=log)
 
 
 def finish_all(children: Sequence[Child], timeout_s: float) -> list[Finished]:
@@ -74,5 +75,6 @@ def peak_rss_mib(pid: int | str = "self") -> float:
     return 0.0
 
 
-def run_module(module: str, args: list[str], log: Path, timeout_s: float) -> Finished:
-    return finish_all([start(module_argv(module, *args), log)], timeout_s)[0]
+def run_module(module: str, args: list[str], log: Path, timeout_s: float,
+               env: dict[str, str] | None = None) -> Finished:
+    return finish_all([start(module_argv(module, *args), log, env)], timeout_s)[0]

@@ -55,30 +55,65 @@ def _realtime(rt: dict, bus: dict) -> list[str]:
     return lines
 
 
-def _speed(speed: dict, lock: dict, sweep: dict) -> list[str]:
+def _by_case(rows: list[dict]) -> dict[str, dict]:
+    return {r["case"]: r for r in rows}
+
+
+def _speed(speed: dict, lock: dict, sweep: dict, before: dict) -> list[str]:
+    """Compiled beside uncompiled (NUMBA_DISABLE_JIT=1, the same run): `before`."""
+    old_rows = _by_case(before.get("speed", {}).get("in_process", []))
+    old_lock = before.get("lockstep", {})
     lines = ["### 3. Speed (multiple of real time; aims: in-process >= 100x, lockstep >= 10x)",
-             "", "| run | simulated s | wall s | x real time |", "|---|---|---|---|"]
+             "", "| run | simulated s | wall s | x real time | uncompiled x real time | "
+             "speed-up |", "|---|---|---|---|---|---|"]
     for r in speed["in_process"]:
+        old = old_rows.get(r["case"], {}).get("x_realtime")
+        gain = r["x_realtime"] / old if old else None
         lines.append(f"| in-process case {r['case']} | {_f(r['simulated_s'])} | "
-                     f"{_f(r['wall_s'])} | {_f(r['x_realtime'])} |")
+                     f"{_f(r['wall_s'])} | {_f(r['x_realtime'])} | {_f(old)} | {_f(gain)} |")
     if "x_realtime" in lock:
+        old = old_lock.get("x_realtime")
+        gain = lock["x_realtime"] / old if old else None
         lines.append(f"| lockstep udp_multicast (case III; loop only / with start-up) | "
                      f"{_f(lock['simulated_s'])} | {_f(lock['loop_wall_s'])} | "
-                     f"{_f(lock['x_realtime'])} / {_f(lock['x_realtime_with_startup'])} |")
+                     f"{_f(lock['x_realtime'])} / {_f(lock['x_realtime_with_startup'])} | "
+                     f"{_f(old)} / {_f(old_lock.get('x_realtime_with_startup'))} | "
+                     f"{_f(gain)} |")
     else:
-        lines.append(f"| lockstep | failed: {lock.get('error')} |||")
+        lines.append(f"| lockstep | failed: {lock.get('error')} |||||")
     if "points_per_s" in sweep:
         lines.append(f"| sweep {sweep['plan']} ({sweep['runs']} runs) | "
                      f"{_f(sweep['scenario_s'])} | {_f(sweep['wall_s'])} | "
                      f"{_f(sweep['scenario_s_per_wall_s'])} ({_f(sweep['points_per_s'])} "
-                     f"points/s) |")
+                     f"points/s) | | |")
     else:
-        lines.append(f"| sweep | skipped: {sweep.get('skipped') or sweep.get('error')} |||")
-    lines += ["", "| ECU step (aim p99 < 100 us) | p50 us | p99 us | replay identical |",
-              "|---|---|---|---|"]
+        lines.append(f"| sweep | skipped: {sweep.get('skipped') or sweep.get('error')} |||||")
+    if "error" in before:
+        lines += ["", f"Uncompiled run failed: {before['error']}"]
+    old_ecu = _by_case(before.get("speed", {}).get("ecu_step", []))
+    lines += ["", "| ECU step (aim: compute p99 < 20 us) | Ecu.step p50 / p99 us | kernel "
+              "alone p50 / p99 us | uncompiled Ecu.step p50 / p99 us | replay identical |",
+              "|---|---|---|---|---|"]
     for r in speed["ecu_step"]:
-        lines.append(f"| case {r['case']} | {_f(r['p50_us'])} | {_f(r['p99_us'])} | "
+        k, o = r.get("kernel", {}), old_ecu.get(r["case"], {})
+        lines.append(f"| case {r['case']} | {_f(r['p50_us'])} / {_f(r['p99_us'])} | "
+                     f"{_f(k.get('p50_us'))} / {_f(k.get('p99_us'))} | "
+                     f"{_f(o.get('p50_us'))} / {_f(o.get('p99_us'))} | "
                      f"{r['replay_matches_run']} |")
+    return [*lines, ""]
+
+
+def _startup(sec: dict) -> list[str]:
+    lines = [f"### 3b. Node start-up to the first frame (lockstep pair, case III, "
+             f"{_f(sec.get('run_s'))} s run)", ""]
+    if "rows" not in sec:
+        return [*lines, f"not measured: {sec.get('error')}", ""]
+    lines += ["| kernels | ECU first frame s | plant first frame s | first ECU_Command s |",
+              "|---|---|---|---|"]
+    for r in sec["rows"]:
+        tail = f" (error: {r['error']})" if "error" in r else ""
+        lines.append(f"| {r['variant']}{tail} | {_f(r.get('ecu_first_frame_s'))} | "
+                     f"{_f(r.get('plant_first_frame_s'))} | {_f(r.get('first_command_s'))} |")
     return [*lines, ""]
 
 
@@ -135,7 +170,9 @@ def render(result: dict[str, Any]) -> str:
     lines = ["## Benchmarks", "", *_machine(result["machine"]),
              *_lateness(result["loop_lateness"]),
              *_realtime(result["realtime"], result["bus_load"]),
-             *_speed(result["speed"], result["lockstep"], result["sweep"]),
+             *_speed(result["speed"], result["lockstep"], result["sweep"],
+                     result.get("uncompiled", {})),
+             *_startup(result.get("startup", {})),
              *_codec(result["codec"]), *_bus_and_memory(result["bus_load"], result["memory"]),
              *_dashboard(result.get("dashboard", {}))]
     return "\n".join(lines)

@@ -74,7 +74,33 @@ def ecu_step_times(config: Config, case: str, link: RecordingLink) -> dict:
         sent = link.seen_by_plant[k]
         identical = identical and all(abs(command[n] - sent[n]) <= half_step[n] for n in command)
     out = {"case": case, **summarise_ns(samples), "replay_matches_run": identical}
+    out["kernel"] = kernel_step_times(config, case, link)
     return out
+
+
+def kernel_step_times(config: Config, case: str, link: RecordingLink) -> dict[str, float]:
+    """p50/p99 of the compiled control step alone (`ecu_node.control_step.control_step`, the
+    call `Ecu.step` makes after turning the node's dict into numbers) over the same run."""
+    from ecu_node import control_step as kernel
+    from ecu_node.ecu import REQUIRED, Ecu
+    from ecu_node.protocol import EcuProtocol
+
+    dbc = load_dbc()
+    ecu = Ecu(config, EcuProtocol.from_dbc(dbc), case)
+    timing = LoopTiming.from_dbc(dbc)
+    inputs = []
+    for seen in link.seen_by_ecu:
+        w_e, w_m, v, state, t_c = (float(seen[k]) for k in REQUIRED)
+        inputs.append((1.0, w_e, w_m, v, state, t_c))
+    clock, step = time.perf_counter_ns, kernel.control_step
+    st, pr, table = ecu.st, ecu.params, ecu.cycle.table
+    samples = []
+    for k, meas in enumerate(inputs):
+        t_k = timing.step_time(k)
+        before = clock()
+        step(st, pr, table, meas, t_k)
+        samples.append(clock() - before)
+    return summarise_ns(samples)
 
 
 def save_recording(link: RecordingLink, path: Path) -> None:
