@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
 import math
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -45,22 +46,34 @@ KERNEL_SOURCES = ("hevhil/compiled.py", "hevhil/numeric.py", "hevhil/runtime/dri
 
 
 @functools.cache
-def sources_stamp() -> tuple[tuple[str, int, int], ...]:
-    """(path, mtime ns, size) of every file of KERNEL_SOURCES, read once per process."""
+def sources_stamp() -> str:
+    """SHA-256 of every file of KERNEL_SOURCES (path and bytes), read once per process: by
+    content, so a checkout, a copy or a shared folder that changes the files' times does not
+    throw the cache away, and an edit anywhere among them does."""
     root = Path(__file__).resolve().parents[1]
-    files: list[Path] = []
+    digest = hashlib.sha256()
+    for name in stamped_sources():
+        digest.update(name.encode() + b"\0" + (root / name).read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def stamped_sources() -> list[str]:
+    """The files `sources_stamp` covers, relative to the folder holding the packages."""
+    root = Path(__file__).resolve().parents[1]
+    names: list[str] = []
     for name in KERNEL_SOURCES:
         path = root / name
-        files += sorted(path.rglob("*.py")) if path.is_dir() else [path]
-    stats = ((f.relative_to(root).as_posix(), f.stat()) for f in files)
-    return tuple((name, st.st_mtime_ns, st.st_size) for name, st in stats)
+        found = sorted(path.rglob("*.py")) if path.is_dir() else [path]
+        names += [f.relative_to(root).as_posix() for f in found]
+    return names
 
 
 class _SourcesStamped:
-    """A numba cache locator whose freshness stamp covers KERNEL_SOURCES."""
+    """A numba cache locator whose freshness stamp is `sources_stamp` (numba's own is the
+    function's file's time and size)."""
 
     def get_source_stamp(self) -> Any:
-        return super().get_source_stamp(), sources_stamp()  # type: ignore[misc]
+        return sources_stamp()
 
 
 class _CacheImpl(caching.CompileResultCacheImpl):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-from hevhil.compiled import KERNEL_SOURCES, sources_stamp
+from hevhil.compiled import KERNEL_SOURCES, sources_stamp, stamped_sources
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -19,7 +19,7 @@ def _defines_kernels(path: Path) -> bool:
 
 
 def test_every_module_with_kernels_is_in_the_cache_stamp() -> None:
-    stamped = {name for name, _, _ in sources_stamp()}
+    stamped = set(stamped_sources())
     with_kernels = {p.relative_to(ROOT).as_posix()
                     for package in ("hevhil", "plant_node", "ecu_node")
                     for p in (ROOT / package).rglob("*.py") if _defines_kernels(p)}
@@ -28,3 +28,4 @@ def test_every_module_with_kernels_is_in_the_cache_stamp() -> None:
     # the constants the kernels take from elsewhere (numba bakes globals in)
     assert "hevhil/protocol/tables.py" in stamped and "ecu_node/params.py" in stamped
     assert all((ROOT / name).exists() for name in KERNEL_SOURCES)
+    assert len(sources_stamp()) == 64  # a SHA-256, by content
