@@ -4,8 +4,8 @@ Every kernel of the plant, the ECU, the codec and the in-process loop is a plain
 `jit` (numba's ``njit``, cached): compiled on its first call, the machine code kept on disk
 beside the source (``__pycache__``, or ``NUMBA_CACHE_DIR``), so the next process loads it instead
 of compiling; a change to any file of KERNEL_SOURCES compiles everything again.
-``NUMBA_DISABLE_JIT=1`` runs the very same functions as Python (for debugging, and where
-compiling does not pay: the TCG virtual machine of ``.ci/vcan-vm``).
+``NUMBA_DISABLE_JIT=1`` runs the very same functions as Python, for debugging (about ten times
+slower than the plain Python before the records: not a way to run).
 
 State and parameters live in numpy structured records (one-element arrays of a structured
 dtype, fields by name, records nested as the parts are): a kernel reads ``p.j_e`` and writes
