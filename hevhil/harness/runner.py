@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from hevhil.canio import bus as hbus
+from hevhil.canio import live_runs
 from hevhil.canio.recording import add_log_argument
 from hevhil.harness.supervisor import Group, module_argv
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
@@ -84,6 +85,13 @@ def run_bus_line(args: argparse.Namespace, port: int | None) -> str:
     return hbus.describe(config) + private
 
 
+def watch_line(args: argparse.Namespace, port: int | None) -> str:
+    """The commands that watch this run from another terminal, ready to paste."""
+    flags = live_runs.watch_flags(args, port)
+    return (f"watch it from another terminal: {live_runs.command('monitor', flags)}  (or: "
+            f"{live_runs.command('dump', flags, '--decode', '--count', '20')})")
+
+
 _RELAYED = threading.Lock()
 
 
@@ -102,8 +110,10 @@ def run(args: argparse.Namespace, tokens: Sequence[str], duration_s: float | Non
     port = private_port(args)
     node_argv = forwarded(tokens, port)
     log.info("%s", run_bus_line(args, port))
+    log.info("%s", watch_line(args, port))
     group = Group()
-    with stop.taken() as request, tempfile.TemporaryDirectory(prefix="hevhil-run-") as folder:
+    with stop.taken() as request, tempfile.TemporaryDirectory(prefix="hevhil-run-") as folder, \
+            live_runs.announced(args, port):
         summaries = {name: Path(folder) / f"{name}.json" for name in NODES}
         try:
             for name, path in summaries.items():

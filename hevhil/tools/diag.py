@@ -24,6 +24,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from hevhil.canio import live_runs
 from hevhil.canio.bus import add_bus_arguments, open_bus
 from hevhil.errors import ConfigError, HevhilError
 from hevhil.protocol.dbc import load_dbc
@@ -137,7 +138,9 @@ def _client(args: argparse.Namespace, catalog: Catalog) -> Iterator[Any]:
         quiet.propagate = False
         if not quiet.handlers:
             quiet.addHandler(logging.NullHandler())
+    live_runs.follow_announced(args, "diag")
     bus, description = open_bus(args, receive_ids=[RESPONSE_ID])
+    args.bus_description = description  # for the line that says why no answer came
     print(f"hevhil diag: {description}", file=sys.stderr)
     notifier = can.Notifier(bus, [], timeout=0.1)  # stop() waits for one recv
     address = isotp.Address(isotp.AddressingMode.Normal_11bits, txid=PHYSICAL_REQUEST_ID,
@@ -274,8 +277,14 @@ def run_diag(args: argparse.Namespace) -> int:
         print(f"hevhil diag: {args.action}: the ECU refused: {exc.response.code_name} "
               f"(0x{code:02X})", file=sys.stderr)
         return EXIT_REFUSED
-    except (uds_errors.TimeoutException, uds_errors.InvalidResponseException,
-            uds_errors.UnexpectedResponseException) as exc:
+    except uds_errors.TimeoutException as exc:
+        silence = live_runs.Silence("diag", args, getattr(args, "bus_description", "the bus"),
+                                    after_s=args.timeout)
+        print(f"hevhil diag: {args.action}: {type(exc).__name__}: {exc}; "
+              f"{silence.line().replace('nothing heard', 'no answer from the ECU', 1)}",
+              file=sys.stderr)
+        return EXIT_REFUSED
+    except (uds_errors.InvalidResponseException, uds_errors.UnexpectedResponseException) as exc:
         print(f"hevhil diag: {args.action}: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_REFUSED
     print(json.dumps(result, indent=2) if args.json else "\n".join(lines))

@@ -32,6 +32,7 @@ import cantools
 from cantools.database.can import Message
 
 from hevhil.analysis.bus_events import BusEvents
+from hevhil.canio import live_runs
 from hevhil.canio.bus import add_bus_arguments, open_bus, resolve
 from hevhil.protocol.codec import Decoder
 from hevhil.protocol.dbc import Dbc, load_dbc
@@ -119,9 +120,10 @@ def decoded(db: cantools.database.can.Database, msg: can.Message) -> str:
 
 def dump(bus: can.BusABC, formatter: CandumpFormatter, out: TextIO, *,
          db: cantools.database.can.Database | None = None, duration_s: float | None = None,
-         count: int | None = None, watch: BusWatch | None = None) -> int:
+         count: int | None = None, watch: BusWatch | None = None,
+         silence: live_runs.Silence | None = None) -> int:
     """Print frames until `duration_s` passes or `count` frames were printed; return the count.
-    `watch` sees every frame too, and tells the events it finds."""
+    `watch` sees every frame too, and tells the events it finds; `silence` hears of each."""
     deadline = None if duration_s is None else time.monotonic() + duration_s
     printed = 0
     while count is None or printed < count:
@@ -133,6 +135,8 @@ def dump(bus: can.BusABC, formatter: CandumpFormatter, out: TextIO, *,
             watch.see(msg)
         if msg is None:
             continue
+        if silence is not None:
+            silence.heard()
         line = formatter.line(msg) + (decoded(db, msg) if db is not None else "")
         out.write(line + "\n")
         out.flush()  # candump flushes every frame, so pipes see frames as they come
@@ -157,15 +161,18 @@ def run_dump(args: argparse.Namespace) -> int:
     dbc = load_dbc(args.dbc) if args.decode or not args.no_events else None
     db = dbc.db if dbc is not None and args.decode else None
     watch = BusWatch(dbc) if dbc is not None and not args.no_events else None
+    live_runs.follow_announced(args, "dump")
     ifname = args.ifname or str(resolve(args)["channel"])
     bus, description = open_bus(args)
     log.info("%s", description)
+    silence = live_runs.Silence("dump", args, description).start()
     try:
         dump(bus, CandumpFormatter(ifname), sys.stdout, db=db, duration_s=args.duration,
-             count=args.count, watch=watch)
+             count=args.count, watch=watch, silence=silence)
     except BrokenPipeError:
         # `hevhil dump | head` closed the pipe: stop quietly, as candump does.
         sys.stdout = None
     finally:
+        silence.stop()
         bus.shutdown()
     return 0

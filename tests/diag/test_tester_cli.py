@@ -138,6 +138,9 @@ def test_no_ecu_is_one_line(capsys) -> None:
                  "0.3", "read", "F195"]) == 1
     _, err = _out(capsys)
     assert len(err) == 1 and "TimeoutException" in err[0]
+    assert "no answer from the ECU on udp_multicast 239.74.163.2" in err[0]
+    assert f"port={port}" in err[0]
+    assert "hevhil run" in err[0]
 
 
 def test_a_missing_dependency_names_the_extra(capsys, monkeypatch) -> None:

@@ -21,6 +21,7 @@ from pathlib import Path
 import can
 
 from hevhil.canio import bus as hbus
+from hevhil.canio import live_runs
 from hevhil.config import load_config
 from hevhil.errors import ConfigError, HevhilError
 from hevhil.protocol.dbc import load_dbc
@@ -88,6 +89,7 @@ def run_dashboard(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise HevhilError(f"cannot serve on {args.host}:{args.port}: "
                           f"{exc.strerror or exc} (another dashboard? try --port)") from None
+    live_runs.follow_announced(args, "dashboard")
     bus, description = hbus.open_bus(args, [m.frame_id for m in dbc.db.messages])  # deep buffer
     flags = bus_flags(args)
     hint = "hevhil run " + " ".join(flags)
@@ -97,7 +99,8 @@ def run_dashboard(args: argparse.Namespace) -> int:
     if args.control:
         dash.control = RunControl(flags, bus_plans(args.faults or FAULTS_FOLDER, dbc), dbc.path)
         dash.token = new_token()
-    notifier = can.Notifier(bus, [server.Listener(state, lock)], timeout=0.1)
+    silence = live_runs.Silence("dashboard", args, description)
+    notifier = can.Notifier(bus, [server.Listener(state, lock), silence], timeout=0.1)
     port = sock.getsockname()[1]
     shown_host = f"[{args.host}]" if ":" in args.host else args.host
     url = f"http://{shown_host if loopback or args.host != '0.0.0.0' else '127.0.0.1'}:{port}/"
@@ -111,9 +114,12 @@ def run_dashboard(args: argparse.Namespace) -> int:
               file=sys.stderr, flush=True)
     else:
         print(f"hevhil dashboard: serving {url} (read-only)", file=sys.stderr, flush=True)
+    silence.say = lambda line: print(f"hevhil dashboard: {line}", file=sys.stderr, flush=True)
+    silence.start()
     try:
         server.serve(server.build_app(dash, description), sock)
     finally:
+        silence.stop()
         if dash.control is not None:
             dash.control.stop()
         notifier.stop()

@@ -19,6 +19,7 @@ from rich.live import Live
 from rich.table import Table
 from rich.text import Text
 
+from hevhil.canio import live_runs
 from hevhil.canio.bus import add_bus_arguments, open_bus
 from hevhil.canio.inbox import Inbox
 from hevhil.canio.recording import add_log_argument, check_log_path, open_log
@@ -171,10 +172,12 @@ def run_monitor(args: argparse.Namespace) -> int:
     dbc = load_dbc(args.dbc)
     if args.log is not None:
         check_log_path(args.log)  # before the bus opens: a bad name is a usage error
+    live_runs.follow_announced(args, "monitor")
     bus, description = open_bus(args)
     state = MonitorState(dbc, time.time_ns(), getattr(args, "bitrate", None), description)
     inbox = Inbox()
-    listeners: list = [inbox]
+    silence = live_runs.Silence("monitor", args, description)
+    listeners: list = [inbox, silence]
     recorder = None
     if args.log is not None:
         recorder = open_log(args.log, dbc=dbc, bus=description, role="monitor")
@@ -185,6 +188,7 @@ def run_monitor(args: argparse.Namespace) -> int:
         notifier = can.Notifier(bus, listeners, timeout=0.1)
         log_note = f"; logging to {args.log}" if recorder is not None else ""
         log.info("listening on %s%s", description, log_note)
+        silence.start()
         duration = args.duration if args.duration is not None else (1.0 if args.once else None)
         if args.once:
             follow(state, inbox, duration)
@@ -196,6 +200,7 @@ def run_monitor(args: argparse.Namespace) -> int:
             with Live(render(state), auto_refresh=False, screen=False) as live:
                 follow(state, inbox, duration, lambda: live.update(render(state), refresh=True))
     finally:
+        silence.stop()
         if notifier is not None:
             notifier.stop()
         bus.shutdown()
