@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import logging
 import sys
 from collections.abc import Callable, Sequence
@@ -46,6 +47,33 @@ TOOLS = (
 )
 
 
+# What a command needs beyond the base install, and the extra that brings it: checked before
+# the command does any work, so a missing one is one line naming the extra, never a traceback
+# after minutes of runs. (`hevhil diag`, `hevhil dashboard`, `hevhil replay --figure` and
+# `.mf4` logs check their own, as early.)
+NEEDS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "report": ("plot", ("matplotlib",)),
+    "sweep": ("sweep", ("distributed", "pandas", "matplotlib")),
+}
+
+
+def installed(module: str) -> bool:
+    """Whether `module` can be imported (without importing it)."""
+    if module in sys.modules:
+        return sys.modules[module] is not None
+    return importlib.util.find_spec(module) is not None
+
+
+def missing_extra(command: str) -> str | None:
+    """The one line naming what `command` needs and the extra to install, or None."""
+    extra, modules = NEEDS.get(command, ("", ()))
+    missing = [m for m in modules if not installed(m)]
+    if not missing:
+        return None
+    return (f"hevhil {command} needs {', '.join(missing)}, not installed here: "
+            f"pip install 'hevhil[{extra}]' (or 'hevhil[all]' for every tool)")
+
+
 def _add_tool(sub: Any, name: str, summary: str) -> None:
     try:
         module = importlib.import_module(f"hevhil.tools.{name}")
@@ -64,7 +92,7 @@ def _add_tool(sub: Any, name: str, summary: str) -> None:
 
 def _unavailable(name: str, exc: ImportError) -> Callable[[argparse.Namespace], int]:
     def refuse(_args: argparse.Namespace) -> int:
-        raise HevhilError(f'command "{name}" is unavailable: "{exc}"')
+        raise HevhilError(missing_extra(name) or f'command "{name}" is unavailable: "{exc}"')
     return refuse
 
 
@@ -92,6 +120,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.tokens = args_list[args_list.index(args.command) + 1:]
     console.setup(f"hevhil {args.command}", console.verbosity(args), error_prog="hevhil")
     try:
+        problem = missing_extra(args.command)
+        if problem is not None:
+            raise HevhilError(problem)
         return int(args.func(args) or 0)
     except HevhilError as exc:
         if args.debug:

@@ -31,3 +31,30 @@ def test_a_command_that_cannot_import_is_listed_and_says_why_in_one_line(
                           'hevhil.tools.sweep halted') and err.count("\n") == 1
     assert main(["busload", str(DBC)]) == 0  # the others are untouched
     assert "worst-case stuffing" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, module, extra", [
+    (["report", "--out", "never-written"], "matplotlib", "plot"),
+    (["sweep", "--plan", "sweeps/smoke.yaml"], "pandas", "sweep"),
+    (["sweep", "--plan", "sweeps/smoke.yaml"], "matplotlib", "sweep"),
+])
+def test_a_missing_optional_dependency_is_one_line_naming_the_extra_before_any_work(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path,
+        argv: list[str], module: str, extra: str) -> None:
+    monkeypatch.setitem(sys.modules, module, None)  # not installed
+    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err == (f"hevhil: error: hevhil {argv[0]} needs {module}, not installed here: "
+                   f"pip install 'hevhil[{extra}]' (or 'hevhil[all]' for every tool)\n")
+    assert not Path("never-written").exists()
+
+
+def test_the_all_extra_holds_every_tools_extra() -> None:
+    import tomllib
+
+    project = tomllib.loads((DBC.parents[1] / "pyproject.toml").read_text())["project"]
+    extras = project["optional-dependencies"]
+    tools = ("plot", "sweep", "diag", "dashboard", "mdf")
+    assert sorted(extras["all"]) == sorted({req for e in tools for req in extras[e]})
+    assert any(req.startswith("matplotlib") for req in extras["sweep"])
