@@ -28,6 +28,7 @@ import can
 from ecu_node.ecu import Ecu
 from ecu_node.protocol import EcuProtocol
 from ecu_node.safety import EcuGuard, StepClock, StepPhase
+from hevhil.console import plural
 from hevhil.errors import ConfigError
 from hevhil.protocol.codec import Decoder
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
@@ -130,7 +131,7 @@ class EcuNode:
         if not self.clock.synchronised and n_control > period:
             raise ConfigError(f"--rejoin: the heartbeat phase fixes the step only within "
                               f"{period * self.loop.control_ns / 1e9:g} s; this run has "
-                              f"{n_control} steps")
+                              f"{plural(n_control, 'step')}")
         self.laps.laps = max(1, -(-n_control // self.laps.steps_per_lap))
         with self.wall:
             self._answer(n_control)

@@ -62,6 +62,11 @@ def setup(prog: str, verbosity: int = 0, error_prog: str | None = None) -> None:
         logging.getLogger(name).setLevel(level)
 
 
+def plural(count: int, word: str, many: str | None = None) -> str:
+    """'1 step', '2 steps' ('many' for an irregular plural)."""
+    return f"{count} {word if count == 1 else many or word + 's'}"
+
+
 def add_verbosity_arguments(parser: argparse.ArgumentParser) -> None:
     """-v / --verbose and -q / --quiet, the same on every command."""
     group = parser.add_mutually_exclusive_group()

@@ -28,6 +28,7 @@ from typing import Any
 import can
 import numpy as np
 
+from hevhil.console import plural
 from hevhil.errors import DbcError
 from hevhil.protocol.dbc import CONTROL_MESSAGES, Dbc
 
@@ -187,7 +188,7 @@ def render(comparison: Comparison) -> str:
                      f"{_number(s.rms_diff):>10} {_number(s.tolerance):>10}  {verdict}")
     for name, step in comparison.missing_from.items():
         rec, rep = comparison.frames[name]
-        lines.append(f"  {name}: the replay has {rep} of the recording's {rec} frames "
+        lines.append(f"  {name}: the replay has {rep} of the recording's {plural(rec, 'frame')} "
                      f"(none from step {step})")
     first = comparison.first_step
     if first is None:

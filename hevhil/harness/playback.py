@@ -32,6 +32,7 @@ import can
 
 from hevhil.canio.inbox import BusReader
 from hevhil.canio.recording import Recorder
+from hevhil.console import plural
 from hevhil.errors import BusError, DbcError, LogError
 from hevhil.protocol.dbc import CONTROL_MESSAGES, STEP, Dbc
 from hevhil.runtime.node_cli import PeerLost
@@ -171,13 +172,13 @@ class Playback:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 raise PeerLost(f"no step frame of the {self.node} for step {step} within "
-                               f"{self.timeout_s:g} s (after {self._heard_steps} steps)")
+                               f"{self.timeout_s:g} s (after {plural(self._heard_steps, 'step')})")
             if not self._receive(min(POLL_S, remaining)):
                 self._check_alive()
 
     def _check_alive(self) -> None:
         if not self.alive():
-            raise PeerLost(f"the {self.node} stopped after {self._heard_steps} steps")
+            raise PeerLost(f"the {self.node} stopped after {plural(self._heard_steps, 'step')}")
 
 
 def _check_steps(played: list[can.Message], step_id: int, step_of: Callable[[bytes], int],

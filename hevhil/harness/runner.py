@@ -33,6 +33,7 @@ from typing import Any
 from hevhil.canio import bus as hbus
 from hevhil.canio import live_runs
 from hevhil.canio.recording import add_log_argument
+from hevhil.console import plural
 from hevhil.harness.supervisor import Group, module_argv
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
 from hevhil.runtime import stop
@@ -206,7 +207,8 @@ def render(result: dict[str, Any]) -> str:
         lines.append(f"  {node} timing: {timing_line(result[f'{node}_timing'])}")
         entries = (result.get(f"{node}_safety") or {}).get("safe_entries")
         if entries:
-            lines.append(f"  {node} safety: entered its safe state {entries} time(s)")
+            lines.append(f"  {node} safety: entered its safe state "
+                         f"{plural(entries, 'time')}")
             went_safe = True
         if (result.get("ended_in_safe_state") or {}).get(node):
             lines.append(f"  {node} safety: ENDED IN ITS SAFE STATE")

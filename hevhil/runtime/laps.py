@@ -21,6 +21,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from hevhil.console import plural
+
 MAX_MODES = 40  # mode changes kept per lap (and its last): one that chatters (SAFE, EV) is cut
 
 log = logging.getLogger(__name__)
@@ -100,10 +102,10 @@ def lap_line(record: dict[str, Any], laps: int) -> str:
     lateness = record.get("lateness")
     if lateness and lateness.get("steps"):
         parts.append(f"lateness p99 {lateness['lateness_p99_us']:.0f} us, max "
-                     f"{lateness['lateness_max_us'] / 1e3:.1f} ms, {lateness['overruns']} "
-                     "overruns")
-    parts.append(f"{record.get('safe_entries', 0)} safe state(s), "
-                 f"{record.get('events', 0)} event(s)")
+                     f"{lateness['lateness_max_us'] / 1e3:.1f} ms, "
+                     f"{plural(lateness['overruns'], 'overrun')}")
+    parts.append(f"{plural(record.get('safe_entries', 0), 'safe state')}, "
+                 f"{plural(record.get('events', 0), 'event')}")
     if record.get("rss_kib"):
         parts.append(f"RSS {record['rss_kib'] / 1024:.1f} MiB")
     return "; ".join(parts)

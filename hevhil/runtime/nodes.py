@@ -32,6 +32,7 @@ from hevhil.canio.inbox import BusReader
 from hevhil.canio.recording import Recorder, check_log_path, finish_sidecar, open_log
 from hevhil.config import Config, load_config
 from hevhil.config.paths import default_config_dir, shown
+from hevhil.console import plural
 from hevhil.errors import ConfigError, DbcError
 from hevhil.protocol.codec import Encoder
 from hevhil.protocol.dbc import Dbc, load_dbc
@@ -153,8 +154,8 @@ class Transmitter:
         if self.lost_in_outage:
             later = "; further send outages are only counted" if \
                 self.outages == SAID_OUTAGES else ""
-            self._say(Kind.SEND_RESUMED, name, f"sent again after {self.lost_in_outage} lost "
-                      f"frames{later}", failed=False)
+            self._say(Kind.SEND_RESUMED, name, f"sent again after "
+                      f"{plural(self.lost_in_outage, 'lost frame')}{later}", failed=False)
             self.lost_in_outage = 0
 
     def _say(self, kind: Kind, name: str, cause: str, action: str = "",
@@ -364,7 +365,7 @@ def timing_line(t: Mapping[str, Any]) -> str:
     """'N steps, lateness p50/p99/max, overruns' (or the rate when nothing was paced)."""
     if t.get("lateness_p50_us") is None:
         rate = t.get("steps_per_s")
-        return f"{t['steps']} steps, not paced (lockstep), {rate or 0:.0f} steps/s"
-    return (f"{t['steps']} steps, lateness p50 {t['lateness_p50_us']:.0f} us, "
+        return f"{plural(t['steps'], 'step')}, not paced (lockstep), {rate or 0:.0f} steps/s"
+    return (f"{plural(t['steps'], 'step')}, lateness p50 {t['lateness_p50_us']:.0f} us, "
             f"p99 {t['lateness_p99_us']:.0f} us, max {t['lateness_max_us']:.0f} us, "
             f"overruns {t['overruns']}")

@@ -37,6 +37,7 @@ from hevhil.canio.bus import add_bus_arguments, open_bus, resolve
 from hevhil.protocol.codec import Decoder
 from hevhil.protocol.dbc import Dbc, load_dbc
 from hevhil.runtime.events import ConsoleSink, Events
+from hevhil.tools.monitor.state import to_resolution
 
 log = logging.getLogger(__name__)
 POLL_NS = 100_000_000  # timeouts and bursts are looked at this often
@@ -113,8 +114,11 @@ def decoded(db: cantools.database.can.Database, msg: can.Message) -> str:
     signals = {s.name: s for s in message.signals}
     parts = []
     for name, value in values.items():
-        unit = signals[name].unit
-        parts.append(f"{name}: {value}{' ' + unit if unit and not isinstance(value, str) else ''}")
+        signal = signals[name]
+        unit = signal.unit
+        # in the DBC's resolution: 0.58, not 0.5800000000000001
+        shown = to_resolution(value, float(signal.scale), float(signal.offset))
+        parts.append(f"{name}: {shown}{' ' + unit if unit and not isinstance(value, str) else ''}")
     return f" :: {message.name}({', '.join(parts)})"
 
 

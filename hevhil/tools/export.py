@@ -38,6 +38,7 @@ from hevhil.canio.recording import (
     sidecar_path,
     write_sidecar,
 )
+from hevhil.console import plural
 from hevhil.errors import LogError
 from hevhil.protocol.dbc import Dbc, load_dbc
 
@@ -77,9 +78,11 @@ def run_export(args: argparse.Namespace) -> int:
     done = export(source, target, dbc, decode=args.decode)
     _copy_sidecar(source, target, decode=args.decode, dbc=dbc)
     size = target.stat().st_size
-    what = (f"{done.messages} messages, {done.signals} signals decoded with {dbc.path.name}"
+    what = (f"{plural(done.messages, 'message')}, {plural(done.signals, 'signal')} decoded "
+            f"with {dbc.path.name}"
             if args.decode else FORMATS[target.suffix.lower()])
-    log.info("%s: %d frames -> %s: %s (%s)", source, done.frames, target, what, _size(size))
+    log.info("%s: %s -> %s: %s (%s)", source, plural(done.frames, "frame"), target, what,
+             _size(size))
     return 0
 
 

@@ -41,6 +41,7 @@ from hevhil.canio.recording import (
     sidecar_path,
 )
 from hevhil.config.paths import shown
+from hevhil.console import plural
 from hevhil.errors import ConfigError, LogError
 from hevhil.harness.playback import Playback, frames_of, leader, step_message
 from hevhil.harness.runner import private_port
@@ -294,6 +295,6 @@ def _report(args: argparse.Namespace, source: Path, resolved: Resolved, playback
         print(json.dumps(result, indent=2))
         return
     print(f"hevhil replay: {source.name} into the {comparison.node}, case {resolved.case}: "
-          f"{playback.steps} steps in {playback.wall_s:.2f} s ({rate:.0f} steps/s, speed "
+          f"{plural(playback.steps, 'step')} in {playback.wall_s:.2f} s ({rate:.0f} steps/s, speed "
           f"{args.speed}; the node answered {playback.start_s:.2f} s after the replay began)")
     print(render(comparison))

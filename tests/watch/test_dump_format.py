@@ -72,3 +72,25 @@ def test_dump_prints_count_frames_from_a_bus() -> None:
     parsed = [frame for _, frame in Parser(io.StringIO(out.getvalue())).iterlines()]
     assert [(f.frame_id, f.data) for f in parsed] == \
         [(m.arbitration_id, bytes(m.data)) for m in sent]
+
+
+def test_decode_prints_values_in_their_dbc_resolution() -> None:
+    """9.2 km/h is raw 184 x 0.05, which decodes as 9.200000000000001: dump prints 9.2."""
+    from hevhil.protocol.codec import Encoder
+
+    dbc = load_dbc()
+    signals = {"EngineSpeed": 1262.25, "MotorSpeed": 1262.25, "VehicleSpeed": 9.2,
+               "ClutchState": 1}
+    msg = Encoder(dbc, "PLANT_Speeds").encode(signals, 0)
+    assert dbc.message("PLANT_Speeds").decode(msg.data)["VehicleSpeed"] != 9.2  # the artefact
+    text = decoded(dbc.db, msg)
+    assert "VehicleSpeed: 9.2 km/h" in text and "EngineSpeed: 1262.25 rpm" in text
+
+
+def test_resolution_takes_the_offset_and_small_scales_too() -> None:
+    from hevhil.tools.monitor.state import to_resolution
+
+    assert to_resolution(0.5800000000000001, 0.01) == 0.58
+    assert to_resolution(-39.5, 1.0, -40.5) == -39.5   # offset's digit kept
+    assert to_resolution(1.2300000000000002e-05, 1e-06) == 1.23e-05
+    assert to_resolution(7, 0.1) == 7                   # integers stay as they are

@@ -23,6 +23,7 @@ import can
 from cantools.database.can import Signal
 
 from hevhil.analysis.bus_events import BusEvents
+from hevhil.console import plural
 from hevhil.protocol.dbc import Dbc
 from hevhil.runtime.events import Event, Events
 from hevhil.tools.dashboard.frames import FrameJudge
@@ -217,7 +218,7 @@ def signal_text(signal: Signal, value: float | None) -> str:
 
 def silence_reason(state: LiveState, silent_s: float) -> str:
     """Why nothing shows: what the dashboard listens on and what to try."""
-    heard = (f"{state.frames} frames so far, none for {silent_s:.1f} s" if state.frames
+    heard = (f"{plural(state.frames, 'frame')} so far, none for {silent_s:.1f} s" if state.frames
              else f"no frame in {silent_s:.1f} s")
     foreign = sum(state.judge.ignored.values())
     if foreign and foreign == state.frames:

@@ -23,6 +23,7 @@ from hevhil.canio import live_runs
 from hevhil.canio.bus import add_bus_arguments, open_bus
 from hevhil.canio.inbox import Inbox
 from hevhil.canio.recording import add_log_argument, check_log_path, open_log
+from hevhil.console import plural
 from hevhil.protocol.dbc import E2E_SIGNALS, load_dbc
 from hevhil.tools.monitor.state import MessageStats, MonitorState
 
@@ -58,7 +59,7 @@ def events_table(state: MonitorState) -> Table:
 def _header(state: MonitorState) -> Text:
     measured, worst = state.bus_load()
     parts = [f"bus {state.bus_description}" if state.bus_description else "bus",
-             f"{state.frames} frames, {state.frame_rate():.0f} frames/s",
+             f"{plural(state.frames, 'frame')}, {state.frame_rate():.0f} frames/s",
              f"load {measured:.1%} of {state.bitrate / 1000:g} kbit/s "
              f"(<= {worst:.1%} with worst-case stuffing)"]
     if state.ignored:

@@ -170,10 +170,15 @@ def shown(value: float, signal: SignalLayout, dbc: Dbc) -> object:
     return to_resolution(value, signal.scale)
 
 
-def to_resolution(value: object, scale: float) -> object:
-    """A scaled float rounded to the digits its DBC scale has (9.200000000000001 -> 9.2)."""
+def to_resolution(value: object, scale: float, offset: float = 0.0) -> object:
+    """A scaled float rounded to the digits its DBC scale and offset have
+    (9.200000000000001 -> 9.2)."""
     if not isinstance(value, float):
         return value
-    digits = repr(float(scale)).rstrip("0")
-    places = len(digits.split(".")[1]) if "." in digits else 0
-    return round(value, min(places, 9))
+    return round(value, min(max(_places(scale), _places(offset)), 9))
+
+
+def _places(number: float) -> int:
+    digits = repr(float(number)).rstrip("0")
+    return len(digits.split(".")[1]) if "." in digits and "e" not in digits else \
+        (int(digits.split("e-")[1]) + 1 if "e-" in digits else 0)
