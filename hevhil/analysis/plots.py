@@ -116,7 +116,8 @@ def case_figure(trace: Mapping[str, np.ndarray], case: str, path: Path, source: 
     for i, ax in enumerate(axes):
         _shade(ax, slip)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper left", fontsize="small", ncols=2 if i != 3 else 1)
+        if ax.get_legend_handles_labels()[0]:  # a short log may have nothing labelled to show
+            ax.legend(loc="upper left", fontsize="small", ncols=2 if i != 3 else 1)
     axes[0].set_xlim(*_window(t, slip))
     fig.suptitle(f"Case {case} ({CASE_NAMES.get(case, case)}): EV to hybrid transition\n"
                  f"{source}; shaded: the slip (first contact to lock) and the "

@@ -48,6 +48,7 @@ from hevhil.config import Config, load_config
 from hevhil.errors import HevhilError
 from hevhil.protocol.dbc import Dbc, load_dbc
 from hevhil.runtime import metrics
+from hevhil.tools.simulate import no_slip_note
 
 DEFAULT_OUT = Path("report")
 
@@ -93,7 +94,8 @@ def run_report(args: argparse.Namespace) -> int:
     from hevhil.tools.simulate import comparison_table
 
     console = Console()
-    console.print(comparison_table([{"case": r.case, **r.metrics} for r in results]))
+    console.print(comparison_table([{"case": r.case, **r.metrics, "t_end_s": _t_end(r)}
+                                    for r in results]))
     console.print("wrote " + ", ".join(str(p) for p in written))
     return 0
 
@@ -227,6 +229,11 @@ def from_logs(paths: Sequence[Path], config: Config, dbc: Dbc,
     return [results[case] for case in cases if case in results]
 
 
+def _t_end(result: CaseResult) -> float | None:
+    t = result.trace.get("t") if result.trace else None
+    return float(t[-1]) if t is not None and len(t) else None
+
+
 def _sidecar_case(path: Path) -> str | None:
     sidecar = path.with_name(path.name + ".json")
     try:
@@ -276,10 +283,12 @@ def markdown(results: Sequence[CaseResult], dbc: Dbc,
         cells = [r.case, CASE_NAMES[r.case]]
         for key, _ in METRIC_COLUMNS:
             cells += [_fmt(r.metrics[key]), f"{TABLE5[r.case][key]:g}"]
-        cells.append(f"{r.metrics['slip_start_s']:.2f}-{r.metrics['slip_end_s']:.2f}")
+        start, end = r.metrics["slip_start_s"], r.metrics["slip_end_s"]
+        cells.append("n/a" if start != start else f"{start:.2f}-{end:.2f}")
         rows.append(cells)
+    note = no_slip_note([{"case": r.case, **r.metrics, "t_end_s": _t_end(r)} for r in results])
     lines = ["# hevhil vs. the paper's Table 5", "", f"The paper: {TITLE}.", "",
-             "## Table 5", "", *_table(head, rows), ""]
+             "## Table 5", "", *_table(head, rows), "", *([note, ""] if note else [])]
     ours = ratios({r.case: r.metrics for r in results})
     if ours:
         ratio_head = ["ratio", *(f"{title} hevhil / paper" for _, title in METRIC_COLUMNS)]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -49,16 +50,43 @@ def run_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+NO_SLIP = ("n/a: the clutch never slipped in {which}'s run ({span}), so there is no slip "
+           "phase to measure; a run or log through the mode transition has the figures")
+
+
+def no_slip_note(results: Sequence[dict[str, Any]]) -> str | None:
+    """Why a row shows n/a: the cases whose run ended before the clutch slipped."""
+    empty = [r for r in results if _missing(r.get("slip_start_s"))]
+    if not empty:
+        return None
+    which = ", ".join(r["case"] for r in empty)
+    ends = [r.get("t_end_s") for r in empty]
+    span = (f"it ends at t={max(e for e in ends if e is not None):.2f} s"
+            if any(e is not None for e in ends) else "it ends before the transition")
+    return NO_SLIP.format(which=which, span=span)
+
+
+def _missing(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
+
+
+def _ours(value: Any, spec: str) -> str:
+    return "n/a" if _missing(value) else format(value, spec)
+
+
 def comparison_table(results: Sequence[dict[str, Any]]) -> Table:
-    """Our metrics beside the paper's Table 5, one row per case."""
-    table = Table(title="hevhil vs. the paper's Table 5 (ours / paper)")
+    """Our metrics beside the paper's Table 5, one row per case; a case with no slip phase
+    reads n/a, and the caption says why."""
+    table = Table(title="hevhil vs. the paper's Table 5 (ours / paper)",
+                  caption=no_slip_note(results), caption_justify="left")
     table.add_column("case")
     for _, title in METRIC_COLUMNS:
         table.add_column(title, justify="right")
     table.add_column("slip (s)", justify="right")
     for result in results:
         paper = TABLE5[result["case"]]
-        cells = [f"{result[key]:.3g} / {paper[key]:.4g}" for key, _ in METRIC_COLUMNS]
-        slip = f"{result['slip_start_s']:.2f}-{result['slip_end_s']:.2f}"
+        cells = [f"{_ours(result[key], '.3g')} / {paper[key]:.4g}" for key, _ in METRIC_COLUMNS]
+        slip = "n/a" if _missing(result["slip_start_s"]) else \
+            f"{result['slip_start_s']:.2f}-{result['slip_end_s']:.2f}"
         table.add_row(f"{result['case']} ({CASE_NAMES[result['case']]})", *cells, slip)
     return table
