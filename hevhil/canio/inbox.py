@@ -20,6 +20,8 @@ from collections import Counter
 
 import can
 
+from hevhil.canio.own_frames import OwnFrames
+
 ERROR_BACKOFF_S = 0.001  # s, between reads of a socket that keeps failing
 
 
@@ -76,12 +78,16 @@ class BusReader:
     A node's loop uses this: no reader thread and no queue between a frame's arrival and its
     use, so no thread wake-up and GIL hand-off per frame, and the reader can never run at
     another priority than the loop. `listeners` (a Recorder) see each frame as it is read.
-    A reception error is counted and reading goes on, as with the Inbox.
+    A reception error is counted and reading goes on, as with the Inbox. A frame on one of
+    `own`'s IDs (only this node sends them) is handed to it, not returned: its own copy is
+    dropped, another node's raises ForeignBench (`hevhil.canio.own_frames`).
     """
 
-    def __init__(self, bus: can.BusABC, listeners: list[can.Listener] | None = None) -> None:
+    def __init__(self, bus: can.BusABC, listeners: list[can.Listener] | None = None,
+                 own: OwnFrames | None = None) -> None:
         self.bus = bus
         self.listeners = listeners or []
+        self.own = own
         self.errors: Counter[str] = Counter()
         self.last_error: str = ""
 
@@ -101,6 +107,9 @@ class BusReader:
                 continue
             if msg is None:
                 return None
+            if self.own is not None and msg.arbitration_id in self.own.ids:
+                self.own.heard(msg)
+                continue
             for listener in self.listeners:
                 listener.on_message_received(msg)
             return time.monotonic_ns(), msg

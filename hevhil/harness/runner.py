@@ -10,7 +10,8 @@ CAN_INTERFACE/CAN_CHANNEL, a udp_multicast run gets a free port of its own so pa
 one host cannot cross-talk.
 
 Its exit status is the nodes' (node_cli): 0 done, 3 done in a safe state (either node), 1 a
-node failed or died (the other is stopped), 2 bad input; SIGINT or SIGTERM stops both (SIGTERM
+node failed or died (the other is stopped), 2 bad input (also a node that found another
+bench on its bus, `hevhil.canio.own_frames`); SIGINT or SIGTERM stops both (SIGTERM
 to the group, SIGKILL after a grace period), prints the summary they wrote and exits 130 or
 143.
 """
@@ -37,7 +38,7 @@ from hevhil.console import plural
 from hevhil.harness.supervisor import Group, module_argv
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
 from hevhil.runtime import stop
-from hevhil.runtime.node_cli import EXIT_FAILED, EXIT_OK, EXIT_SAFE_STATE, seconds
+from hevhil.runtime.node_cli import EXIT_FAILED, EXIT_OK, EXIT_SAFE_STATE, EXIT_USAGE, seconds
 from hevhil.runtime.nodes import jsonable, timing_line
 from hevhil.runtime.stop import Stopped
 
@@ -158,6 +159,8 @@ def _watch(group: Group, timeout_s: float, on_poll: Any) -> int:
         how = f"was killed by {signal.Signals(-code).name}" if code < 0 else \
             f"exited with status {code}"
         log.info("%s %s; stopping the other node", name, how)
+        if code == EXIT_USAGE:  # bad input a node found once running: another bench on the bus
+            return EXIT_USAGE
     else:
         log.info("timed out after %g s; stopping both nodes", timeout_s)
     return EXIT_FAILED

@@ -13,7 +13,8 @@ same for both nodes and `hevhil run` (README, "Exit statuses"):
 
     0    the run ended as planned, neither node in its safe state
     1    failed: the peer lost (at start-up, or mid-run in lockstep), a node died or hung
-    2    bad input, one line naming what and where (flags, configuration, DBC, plan, bus)
+    2    bad input, one line naming what and where (flags, configuration, DBC, plan, bus),
+         also another bench found on the bus (`hevhil.canio.own_frames`)
     3    the run ended as planned, but in a safe state (its peer gone, or it refused it)
     130  stopped by SIGINT (Ctrl-C), 143 by SIGTERM: 128 + the signal; summary and log written
 """

@@ -29,6 +29,7 @@ import can
 
 from hevhil.canio import bus as hbus
 from hevhil.canio.inbox import BusReader
+from hevhil.canio.own_frames import OwnFrames
 from hevhil.canio.recording import Recorder, check_log_path, finish_sidecar, open_log
 from hevhil.config import Config, load_config
 from hevhil.config.paths import default_config_dir, shown
@@ -139,6 +140,8 @@ class Transmitter:
 
     def send(self, name: str, signals: Mapping[str, Any], step: int | None = None) -> None:
         frame = self.encoders[name].encode(signals, step)
+        if self.io.inbox.own is not None:
+            self.io.inbox.own.sent(frame)  # before it is sent: its copy may come back at once
         try:
             self.io.bus.send(frame)
         except can.CanError as exc:  # a full buffer or a bus gone down loses a frame, not the run
@@ -184,10 +187,15 @@ def start(args: argparse.Namespace, node: str) -> Started:
     run_laps(args, config, dbc, faults)
     log_path = check_log_path(args.log) if getattr(args, "log", None) else None
     priority = realtime_setup() if getattr(args, "clock", None) == "realtime" else None
-    bus, description = hbus.open_bus(args, [m.frame_id for m in dbc.received_by(node)])
+    # its own heartbeat too: one it did not send is another bench on this bus (OwnFrames)
+    own_ids = {m.frame_id: m.name for m in dbc.sent_by(node) if m.name.endswith("_Heartbeat")}
+    bus, description = hbus.open_bus(args, [*(m.frame_id for m in dbc.received_by(node)),
+                                            *own_ids])
     recorder = None if log_path is None else open_log(
         log_path, case=args.case, config=config, dbc=dbc, bus=description, role=node.lower())
-    inbox = BusReader(bus, [] if recorder is None else [recorder])
+    own = OwnFrames(own_ids, hbus.resolve(args)["interface"] == "udp_multicast", node,
+                    description.split(" (")[0])
+    inbox = BusReader(bus, [] if recorder is None else [recorder], own)
     log.info("bus %s", description)
     if priority is not None:
         log.info("%s", priority)
