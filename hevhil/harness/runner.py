@@ -215,10 +215,15 @@ def render(result: dict[str, Any]) -> str:
             went_safe = True
         if (result.get("ended_in_safe_state") or {}).get(node):
             lines.append(f"  {node} safety: ENDED IN ITS SAFE STATE")
+    faulted = _fault_lines(result)
+    lines.extend(faulted)
     lines.extend(_events_lines(result))
     lines.extend(_laps_lines(result))
     overran = any((result.get(f"{node}_timing") or {}).get("overruns") for node in ("plant", "ecu"))
-    if went_safe and overran and result.get("clock") == "realtime":
+    if went_safe and faulted:
+        lines.append("  (the safe states follow the faults above: the events say which message "
+                     "and when)")
+    elif went_safe and overran and result.get("clock") == "realtime":
         period_ms = result["ecu_timing"]["period_us"] / 1000  # the ECU's: the control period
         lines.append(f"  (a node missed the other's frames for {TIMEOUT_CYCLES} cycles: this "
                      f"host did not keep the {period_ms:g} ms loop, see the overruns; --clock "
@@ -227,6 +232,38 @@ def render(result: dict[str, Any]) -> str:
     if status not in (None, EXIT_OK):
         lines.append(f"  exit status {status}")
     return "\n".join(lines)
+
+
+# What a receiver counts as a rejected frame, then what it counts beside (receiver.py)
+REJECTED = ("crc", "dlc", "range", "value_table", "repeated", "wrong_sequence")
+BESIDE = (("frames_lost", "frames lost"), ("timeout", "timeouts"))
+
+
+def _fault_lines(result: dict[str, Any]) -> list[str]:
+    """Per node: the in-line faults it applied, and the frames it rejected per message and
+    kind (with frames lost, timeouts and junk datagrams): what a fault run did."""
+    lines = []
+    for node in ("plant", "ecu"):
+        faults = result.get(f"{node}_faults") or {}
+        by_message = faults.get("by_message") or {}
+        if by_message:
+            done = "; ".join(f"{name} " + ", ".join(f"{kind} {n}" for kind, n in kinds.items())
+                             for name, kinds in by_message.items())
+            lines.append(f"  {node} in-line faults: {done}")
+        bus = result.get(f"{node}_bus") or {}
+        told, rejected = [], False
+        for name, counts in (bus.get("messages") or {}).items():
+            rejected = rejected or any(counts.get(kind) for kind in REJECTED)
+            parts = [f"{kind} {counts[kind]}" for kind in REJECTED if counts.get(kind)]
+            parts += [f"{label} {counts[key]}" for key, label in BESIDE if counts.get(key)]
+            if parts:
+                told.append(f"{name} {', '.join(parts)}")
+        junk = [f"{kind} datagrams {n}" for kind, n in (bus.get("receive_errors") or {}).items()
+                if n]
+        if told or junk:
+            what = "rejected" if rejected or junk else "missed"  # lost frames, timeouts only
+            lines.append(f"  {node} {what}: {'; '.join(told + junk)}")
+    return lines
 
 
 def _events_lines(result: dict[str, Any]) -> list[str]:

@@ -169,9 +169,31 @@ def test_the_human_summary_names_a_safe_state_only_when_one_was_entered() -> Non
     result = {"case": "III", "clock": "lockstep", "plant_timing": timing, "ecu_timing": timing,
               "plant_safety": {"safe_entries": 2}, "ecu_safety": {"safe_entries": 0}}
     text = runner.render(result)
-    assert "plant safety: entered its safe state 2 time(s)" in text
+    assert "plant safety: entered its safe state 2 times" in text
     assert "ecu safety" not in text and "--clock lockstep gives" not in text  # lockstep: no hint
     text = runner.render({**result, "clock": "realtime",
                           "plant_timing": {**timing, "lateness_p50_us": 1.0, "lateness_p99_us": 3e3,
                                            "lateness_max_us": 9e3, "overruns": 40}})
     assert "this host did not keep the 2 ms loop" in text
+
+
+def test_a_fault_runs_summary_shows_the_rejected_frames_and_blames_the_faults() -> None:
+    timing = {"steps": 10, "lateness_p50_us": 1.0, "lateness_p99_us": 3e3,
+              "lateness_max_us": 9e3, "overruns": 40, "period_us": 2000.0}
+    result = {"case": "III", "clock": "realtime", "plant_timing": timing, "ecu_timing": timing,
+              "plant_safety": {"safe_entries": 1}, "ecu_safety": {"safe_entries": 0},
+              "plant_faults": {"dropped": 260, "by_message": {"ECU_Command": {"dropped": 260}}},
+              "plant_bus": {"messages": {"ECU_Command": {"ok": 10, "crc": 120,
+                                                         "wrong_sequence": 3, "frames_lost": 7,
+                                                         "timeout": 1},
+                                         "ECU_Status": {"ok": 5}},
+                            "receive_errors": {"junk": 4}},
+              "ecu_bus": {"messages": {"PLANT_Speeds": {"ok": 9, "repeated": 12}}}}
+    lines = runner.render(result).splitlines()
+    assert "  plant in-line faults: ECU_Command dropped 260" in lines
+    assert ("  plant rejected: ECU_Command crc 120, wrong_sequence 3, frames lost 7, timeouts 1; "
+            "junk datagrams 4") in lines
+    assert "  ecu rejected: PLANT_Speeds repeated 12" in lines
+    text = "\n".join(lines)
+    assert "the safe states follow the faults above" in text
+    assert "this host did not keep" not in text  # not the host's timing: the faults
