@@ -121,3 +121,39 @@ def test_values_show_the_digits_of_their_dbc_resolution() -> None:
     state.refresh(T0 + 10**6)
     out = row(text(state), "PLANT_Speeds")[12]
     assert "VehicleSpeed 9.2 km/h" in out and "EngineSpeed 1262.25 rpm" in out
+
+
+def rendered(state: MonitorState, width: int, height: int) -> list[str]:
+    console = Console(width=width, height=height, record=True, color_system=None)
+    console.print(render(state, width, height))
+    return console.export_text().rstrip("\n").splitlines()
+
+
+def busy_state() -> MonitorState:
+    """Two seconds of traffic with a gap (counter jumps) and a few events."""
+    state = fed(2.0, skip=lambda k, msg: msg.arbitration_id == 0x0B1 and k in (100, 200, 201))
+    state.refresh(T0 + 2 * 10**9 + 50_000_000)  # stale: events to show
+    return state
+
+
+@pytest.mark.parametrize("width, height", [(80, 24), (120, 40), (200, 50)])
+def test_the_console_fits_the_terminal_and_shows_more_when_wider(width: int,
+                                                                 height: int) -> None:
+    state = busy_state()
+    lines = rendered(state, width, height)
+    assert max(len(line) for line in lines) <= width
+    assert len(lines) <= height
+    text = "\n".join(lines)
+    # every message, by its whole name, with its state and its counter errors, at any width
+    for name in ("ECU_Command", "PLANT_Torques", "PLANT_Speeds", "PLANT_Status", "ECU_Status",
+                 "PLANT_Heartbeat", "ECU_Heartbeat"):
+        assert f" {name} " in text, (name, text)
+    assert "STALE" in text and "…" not in text
+    speeds = next(line for line in lines if " PLANT_Speeds " in line)
+    if width < 120:
+        assert "ctr 2 tmo 1" in speeds and "0x0B1" not in speeds   # compact: errors in words
+    else:
+        assert "0x0B1" in speeds                                    # IDs and error columns
+    assert ("EngineSpeed" in text) == (width >= 180)                # the signals: wide only
+    assert " PLANT " in text and " ECU " in text
+    assert any(line.startswith("events") for line in lines)         # its title on one line

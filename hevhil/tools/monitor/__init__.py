@@ -34,21 +34,54 @@ ERROR_COLUMNS = (("counter", "counter"), ("CRC", "crc"), ("range", "range"),
 
 
 EVENTS_SHOWN = 8
+# The layout by terminal width: compact below MEDIUM_WIDTH columns (an 80x24 terminal: the
+# message, its state, period and age, its rejected frames in one column), the error counts
+# in columns of their own from MEDIUM_WIDTH, every column and the signals from FULL_WIDTH.
+MEDIUM_WIDTH, FULL_WIDTH = 120, 180
+TALL = 40  # rows: below this, tables without borders and as many events as still fit
+ERROR_SHORT = {"counter": "ctr", "crc": "crc", "range": "rng", "timeout": "tmo", "dlc": "dlc"}
 
 
-def render(state: MonitorState) -> Group:
-    """The whole console: a header line, the messages table, the nodes table, the events."""
-    return Group(_header(state), messages_table(state), nodes_table(state),
-                 events_table(state))
+def render(state: MonitorState, width: int | None = None, height: int | None = None) -> Group:
+    """The whole console for a terminal of `width` x `height` (None: as wide and tall as it
+    takes): a header, the messages table, the nodes table, the newest events."""
+    wide = width is None or width >= FULL_WIDTH
+    tall = height is None or height >= TALL
+    if wide and tall:
+        return Group(_header(state), messages_table(state), nodes_table(state),
+                     events_table(state))
+    medium = width is None or width >= MEDIUM_WIDTH
+    header = _header_lines(state)
+    messages = messages_table(state, columns="full" if wide else "medium" if medium
+                              else "compact", boxed=tall)
+    nodes = nodes_table(state, boxed=tall, compact=not medium)
+    used = len(header) + _lines(messages, tall) + _lines(nodes, tall)
+    room = EVENTS_SHOWN if height is None else max(1, height - used - (5 if tall else 2))
+    return Group(*header, messages, nodes,
+                 events_table(state, min(room, EVENTS_SHOWN), tall, expand=True))
 
 
-def events_table(state: MonitorState) -> Table:
+def _table(title: str, boxed: bool, expand: bool = False, header: bool = True) -> Table:
+    """A table titled on its left; without borders (and with narrower padding) unless boxed."""
+    if boxed:
+        return Table(title=title, title_justify="left", expand=expand, show_header=header)
+    return Table(title=title, title_justify="left", expand=expand, show_header=header,
+                 box=None, padding=(0, 1))
+
+
+def _lines(table: Table, boxed: bool) -> int:
+    """Lines a table of one-line rows takes: title, header, rows, and borders if boxed."""
+    return 2 + table.row_count + (3 if boxed else 0)
+
+
+def events_table(state: MonitorState, shown_n: int = EVENTS_SHOWN, boxed: bool = True,
+                 expand: bool = False) -> Table:
     """The newest events the bus showed (safe states, messages and nodes gone and back,
     rejected frames), newest first; a fault in red."""
-    table = Table(title="events (as the bus shows them; the nodes' own console says why)",
-                  title_justify="left")
-    table.add_column("event", overflow="fold")
-    shown = list(state.events)[-EVENTS_SHOWN:][::-1]
+    table = _table("events (as the bus shows them; the nodes' own console says why)"
+                   if boxed else "events, newest first", boxed, expand=expand, header=boxed)
+    table.add_column("event", overflow="fold" if boxed else "ellipsis", no_wrap=not boxed)
+    shown = list(state.events)[-shown_n:][::-1]
     for event in shown:
         table.add_row(Text(event.line(), style="red" if event.failed else "green"))
     if not shown:
@@ -71,46 +104,82 @@ def _header(state: MonitorState) -> Text:
     return Text(" | ".join(parts), style="bold")
 
 
-def messages_table(state: MonitorState) -> Table:
-    """One row per DBC message: rate vs the DBC cycle time, staleness, rejected frames."""
-    table = Table(title="messages", title_justify="left")
-    for title in ("ID", "message", "frames", "period ms", "DBC ms", "age ms", "state",
-                  *(title for title, _ in ERROR_COLUMNS)):
+def _header_lines(state: MonitorState) -> list[Text]:
+    """The header as two lines cut to the terminal: the traffic, then the bus."""
+    measured, worst = state.bus_load()
+    parts = [f"{plural(state.frames, 'frame')}, {state.frame_rate():.0f}/s",
+             f"load {measured:.1%} of {state.bitrate / 1000:g} kbit/s (<= {worst:.1%})"]
+    if state.ignored:
+        parts.append("ignored " + ", ".join(f"{k} {v}" for k, v in sorted(state.ignored.items())))
+    if state.bus_errors:
+        parts.append(f"bus errors {state.bus_errors}")
+    if state.logged_to:
+        parts.append(f"log {state.logged_to}")
+    bus = f"bus {state.bus_description}" if state.bus_description else "bus"
+    return [Text(" | ".join(parts), style="bold", no_wrap=True, overflow="ellipsis"),
+            Text(bus, no_wrap=True, overflow="ellipsis")]
+
+
+def messages_table(state: MonitorState, columns: str = "full", boxed: bool = True) -> Table:
+    """One row per DBC message: rate vs the DBC cycle time, staleness, rejected frames.
+    `columns`: "full" (every column and the signals), "medium" (no signals), "compact"."""
+    table = _table("messages", boxed)
+    compact = columns == "compact"
+    if compact:
+        titles: tuple[str, ...] = ("message", "state", "period/DBC ms", "age ms")
+    else:
+        titles = ("ID", "message", "frames", "period ms", "DBC ms", "age ms", "state",
+                  *(title for title, _ in ERROR_COLUMNS))
+    for title in titles:
         table.add_column(title, justify="left" if title in ("message", "state") else "right",
                          no_wrap=True)
-    table.add_column("signals", ratio=1, overflow="fold")
+    if compact:
+        table.add_column("rejected", ratio=1, no_wrap=True, overflow="ellipsis")
+    elif columns == "full":
+        table.add_column("signals", ratio=1, overflow="fold")
     for frame_id in sorted(state.messages):
         stats = state.messages[frame_id]
         errors = stats.errors()
         period = stats.period_ms()
         age_ns = None if stats.last_ns is None else state.now_ns - stats.last_ns
+        shown_period = "-" if period is None else f"{period:.2f}"
+        age = "-" if age_ns is None else f"{age_ns / 1e6:.0f}"
+        if compact:
+            table.add_row(stats.name, _state(stats, state.now_ns),
+                          f"{shown_period}/{stats.cycle_ms}", age, _rejected(errors))
+            continue
         table.add_row(
-            f"0x{frame_id:03X}", stats.name, str(stats.frames),
-            "-" if period is None else f"{period:.2f}", str(stats.cycle_ms),
-            "-" if age_ns is None else f"{age_ns / 1e6:.0f}",
-            _state(stats, state.now_ns),
+            f"0x{frame_id:03X}", stats.name, str(stats.frames), shown_period,
+            str(stats.cycle_ms), age, _state(stats, state.now_ns),
             *(_count(errors[key]) for _, key in ERROR_COLUMNS),
-            _signals(state, stats))
+            *([_signals(state, stats)] if columns == "full" else []))
     return table
 
 
-def nodes_table(state: MonitorState) -> Table:
-    """The two nodes' status from PLANT_Status / ECU_Status / the command and heartbeats."""
+def _rejected(errors: dict[str, int]) -> Text:
+    told = [f"{ERROR_SHORT[key]} {errors[key]}" for _, key in ERROR_COLUMNS if errors[key]]
+    return Text(" ".join(told), style="bold red") if told else Text("0", style="dim")
+
+
+def nodes_table(state: MonitorState, boxed: bool = True, compact: bool = False) -> Table:
+    """The two nodes' status from PLANT_Status / ECU_Status / the command and heartbeats;
+    `compact`: the DBC check in a word."""
     latest = state.latest
-    table = Table(title="nodes", title_justify="left")
-    for title in ("node", "mode", "loop overruns", "lateness max", "flags", "DBC"):
-        table.add_column(title)
+    table = _table("nodes", boxed)
+    for title in ("node", "mode", "overruns" if compact else "loop overruns",
+                  "lateness" if compact else "lateness max", "flags", "DBC"):
+        table.add_column(title, no_wrap=compact, overflow="ellipsis")
     table.add_row("PLANT", f"clutch {_v(latest('PLANT_Speeds', 'ClutchState'))}",
                   _v(latest("PLANT_Status", "Overruns")),
                   _v(latest("PLANT_Status", "LatenessMax"), " ms"),
                   _flags(state, "PLANT_Status", ("CommandTimeout", "DbcMismatch"),
                          f"engine {'on' if latest('PLANT_Status', 'EngineOn') else 'off'}"),
-                  _hash(state, "PLANT_Heartbeat"))
+                  _hash(state, "PLANT_Heartbeat", compact))
     table.add_row("ECU", f"drive {_v(latest('ECU_Command', 'DriveMode'))}, "
                          f"case {_v(latest('ECU_Status', 'Case'))}",
                   _v(latest("ECU_Status", "Overruns")), "-",
                   _flags(state, "ECU_Status", ("PlantDataInvalid", "DbcMismatch")),
-                  _hash(state, "ECU_Heartbeat"))
+                  _hash(state, "ECU_Heartbeat", compact))
     return table
 
 
@@ -151,10 +220,14 @@ def _flags(state: MonitorState, message: str, names: Iterable[str], *extra: str)
     return ", ".join([*extra, *raised]) if raised or extra else "-"
 
 
-def _hash(state: MonitorState, heartbeat: str) -> Text:
+def _hash(state: MonitorState, heartbeat: str, compact: bool = False) -> Text:
     value = state.latest(heartbeat, "DbcHash")
     if not isinstance(value, int):
         return Text("-", style="dim")
+    if compact:
+        same = value == state.dbc.hash32
+        return Text("same" if same else f"DIFFERS 0x{value:08X}",
+                    style="green" if same else "bold red")
     if value == state.dbc.hash32:
         return Text(f"0x{value:08X} same as ours", style="green")
     return Text(f"0x{value:08X} differs from ours 0x{state.dbc.hash32:08X}", style="bold red")
@@ -194,12 +267,17 @@ def run_monitor(args: argparse.Namespace) -> int:
         if args.once:
             follow(state, inbox, duration)
             console = Console()
-            if not console.is_terminal:
-                console = Console(width=200)  # a log or a pipe: don't squeeze it to 80 columns
-            console.print(render(state))
+            if console.is_terminal:
+                console.print(render(state, console.width, console.height))
+            else:  # a log or a pipe: don't squeeze it to 80 columns
+                Console(width=200).print(render(state))
         else:
             with Live(render(state), auto_refresh=False, screen=False) as live:
-                follow(state, inbox, duration, lambda: live.update(render(state), refresh=True))
+                def redraw() -> None:  # the terminal's size now: it may have been resized
+                    width, height = live.console.size
+                    live.update(render(state, width, height), refresh=True)
+
+                follow(state, inbox, duration, redraw)
     finally:
         silence.stop()
         if notifier is not None:
