@@ -186,14 +186,22 @@ class Silence(can.Listener):
         if not self._heard.wait(self.after_s) and not self._done:
             self.say(self.line())
 
+    def elsewhere(self) -> str | None:
+        """'a run is on another bus: hevhil TOOL FLAGS', or None when no run is."""
+        ours = _key(hbus.resolve(self.args))
+        others = [r for r in announced_runs() if tuple(r.get("bus", ())) != ours]
+        if not others:
+            return None
+        return "a run is on another bus: " + " or ".join(command(self.tool, r["flags"])
+                                                          for r in others)
+
     def line(self) -> str:
         """The one line: the bus listened on, and the runs on other buses or what to try."""
         ours = _key(hbus.resolve(self.args))
-        others = [r for r in announced_runs() if tuple(r.get("bus", ())) != ours]
         head = f"nothing heard on {self.description} for {self.after_s:g} s"
-        if others:
-            where = " or ".join(command(self.tool, r["flags"]) for r in others)
-            return f"{head}; a run is on another bus: {where}"
+        other = self.elsewhere()
+        if other:
+            return f"{head}; {other}"
         if any(tuple(r.get("bus", ())) == ours for r in announced_runs()):
             return f"{head}; a run is announced on this bus but sends nothing (starting? stopped?)"
         return (f"{head}; no hevhil run on this host told its bus: start one (hevhil run), or "

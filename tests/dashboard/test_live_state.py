@@ -122,6 +122,14 @@ def test_jerk_of_an_acceleration_ramp_settles_on_its_slope() -> None:
     assert all(not math.isnan(j) for j in out[1:])
 
 
+def test_silence_names_the_run_announced_on_another_bus(dbc) -> None:
+    state = LiveState(dbc, int(T0_S * 1e9), "udp_multicast port=43113", "hevhil run -i x")
+    state.elsewhere = lambda: "a run is on another bus: hevhil dashboard --bus-kwargs port=48075"
+    reason = state.view(int(T0_S * 1e9) + 2 * SILENCE_NS)["silent"]
+    assert reason == ("no frame in 3.0 s on udp_multicast port=43113; a run is on another bus: "
+                      "hevhil dashboard --bus-kwargs port=48075")
+
+
 def test_silence_is_explained_and_the_next_frames_start_a_new_run(dbc) -> None:
     state = LiveState(dbc, int(T0_S * 1e9), "udp_multicast port=43113", "hevhil run -i x")
     reason = state.view(int(T0_S * 1e9) + 2 * SILENCE_NS)["silent"]

@@ -99,8 +99,10 @@ def run_dashboard(args: argparse.Namespace) -> int:
     if args.control:
         dash.control = RunControl(flags, bus_plans(args.faults or FAULTS_FOLDER, dbc), dbc.path)
         dash.token = new_token()
-    silence = live_runs.Silence("dashboard", args, description)
-    notifier = can.Notifier(bus, [server.Listener(state, lock), silence], timeout=0.1)
+    # the page and the console say why the bus is silent (live.silence_reason), with the run
+    # announced on another bus, if one is
+    state.elsewhere = live_runs.Silence("dashboard", args, description).elsewhere
+    notifier = can.Notifier(bus, [server.Listener(state, lock)], timeout=0.1)
     port = sock.getsockname()[1]
     shown_host = f"[{args.host}]" if ":" in args.host else args.host
     url = f"http://{shown_host if loopback or args.host != '0.0.0.0' else '127.0.0.1'}:{port}/"
@@ -114,12 +116,9 @@ def run_dashboard(args: argparse.Namespace) -> int:
               file=sys.stderr, flush=True)
     else:
         print(f"hevhil dashboard: serving {url} (read-only)", file=sys.stderr, flush=True)
-    silence.say = lambda line: print(f"hevhil dashboard: {line}", file=sys.stderr, flush=True)
-    silence.start()
     try:
         server.serve(server.build_app(dash, description), sock)
     finally:
-        silence.stop()
         if dash.control is not None:
             dash.control.stop()
         notifier.stop()

@@ -17,7 +17,7 @@ Times are the frames' own receive timestamps (wall clock, as `hevhil monitor` us
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import can
 from cantools.database.can import Signal
@@ -49,6 +49,8 @@ class LiveState:
     def __init__(self, dbc: Dbc, start_ns: int, bus: str, run_hint: str,
                  drive_cycle: Sequence[Sequence[float]] | None = None) -> None:
         self.dbc, self.bus, self.run_hint = dbc, bus, run_hint
+        # a run announced on another bus, in words (hevhil.canio.live_runs), or None
+        self.elsewhere: Callable[[], str | None] = lambda: None
         # A new judge at each run's first frame: a listener has no start-up deadline (the
         # nodes' receivers count a peer that is late to start as a timeout), and the counters
         # on the page are this run's.
@@ -224,6 +226,9 @@ def silence_reason(state: LiveState, silent_s: float) -> str:
     if foreign and foreign == state.frames:
         return (f"{heard} of this DBC's messages on {state.bus} ({foreign} other frames): "
                 "another DBC (--dbc)?")
+    other = state.elsewhere() if not state.frames else None
+    if other:
+        return f"{heard} on {state.bus}; {other}"
     return (f"{heard} on {state.bus}. No run? Start one on this bus: {state.run_hint} "
             "(`hevhil run` without bus flags takes a port of its own)")
 
