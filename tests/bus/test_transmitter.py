@@ -88,5 +88,5 @@ def test_the_os_error_under_python_cans_message_is_named_and_outages_stop_being_
                              "105] No buffer space available): frames counted as lost until "
                              "sends succeed")
     assert len(lines) == 2 * 5 and lines[-1].endswith(
-        "ECU_Heartbeat sent again after 1 lost frames; further send outages are only counted")
+        "ECU_Heartbeat sent again after 1 lost frame; further send outages are only counted")
     assert tx.summary()["send_errors"] == {"CanOperationError": 8} and tx.outages == 8
