@@ -101,7 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"hevhil {__version__}")
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
-                                parser_class=OneLineParser)
+                                parser_class=OneLineParser,
+                                help="one of these (COMMAND --help for its options)")
     for name, summary in TOOLS:
         _add_tool(sub, name, summary)
     return parser

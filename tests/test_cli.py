@@ -4,6 +4,7 @@ answers with one line, and the others work."""
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -58,3 +59,19 @@ def test_the_all_extra_holds_every_tools_extra() -> None:
     tools = ("plot", "sweep", "diag", "dashboard", "mdf")
     assert sorted(extras["all"]) == sorted({req for e in tools for req in extras[e]})
     assert any(req.startswith("matplotlib") for req in extras["sweep"])
+
+
+def _parsers(parser, name):  # type: ignore[no-untyped-def]
+    yield name, parser
+    for action in parser._actions:  # noqa: SLF001 - argparse has no public walk
+        if isinstance(action, argparse._SubParsersAction):  # noqa: SLF001
+            for sub, child in action.choices.items():
+                yield from _parsers(child, f"{name} {sub}")
+
+
+def test_every_option_and_argument_of_every_command_has_help_text() -> None:
+    missing = [f"{name}: {'/'.join(a.option_strings) or a.dest}"
+               for name, parser in _parsers(build_parser(), "hevhil")
+               for a in parser._actions  # noqa: SLF001
+               if not a.help and a.dest not in ("ignored",)]
+    assert missing == []

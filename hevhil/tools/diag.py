@@ -90,19 +90,22 @@ def add_diag_arguments(parser: argparse.ArgumentParser) -> None:
     # they default to "not given", so they never undo one given before the action.
     again = argparse.ArgumentParser(add_help=False, argument_default=argparse.SUPPRESS)
     _options(again, given_only=True)
-    actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
+    actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True,
+                                    help="what to ask the ECU (ACTION --help for its own)")
     add = functools.partial(actions.add_parser, parents=[again])
     dtc = add("read-dtc", help="DTCs by status mask, with snapshots")
     dtc.add_argument("--mask", type=_mask, default=dtcs.FAILED_MASK,
                      help="status mask (default: 0x%(default)02X, failed since the last clear)")
     add("clear-dtc", help="clear the fault memory (0x14)")
     read = add("read", help="read DIDs (0x22)")
-    read.add_argument("dids", nargs="+", metavar="DID")
+    read.add_argument("dids", nargs="+", metavar="DID",
+                      help="DIDs by name or hex number (mode, F195, smc.chi ...)")
     write = add("write", help="write a calibration DID (0x10, 0x27, 0x2E)")
-    write.add_argument("did", metavar="DID")
-    write.add_argument("value", type=float, metavar="VALUE")
+    write.add_argument("did", metavar="DID", help="a writable calibration DID (name or hex)")
+    write.add_argument("value", type=float, metavar="VALUE",
+                       help="the new value, in the DID's unit")
     session = add("session", help="change the diagnostic session (0x10)")
-    session.add_argument("session", choices=("default", "extended"))
+    session.add_argument("session", choices=("default", "extended"), help="the session")
     reset = add("reset", help="restart the ECU logic (0x11)")
     reset.add_argument("--soft", action="store_true", help="soft reset instead of hard")
 
