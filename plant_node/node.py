@@ -301,7 +301,8 @@ class PlantNode:
             result["final"] = self.plant.measurements()
         timing: dict[str, Any] = dict(self.timing.summary())
         if not self.timing.count:  # lockstep: no deadlines, so no lateness to speak of
-            timing.update({k: None for k in timing if k.startswith("lateness")}, overruns=None)
+            timing.update({k: None for k in timing if k.startswith("lateness")}, overruns=None,
+                          overruns_first_s=None)
         wall_s = self.wall_s
         timing.update(steps=self.steps_done, paced=bool(self.timing.count), wall_s=wall_s,
                       steps_per_s=self.steps_done / wall_s if wall_s > 0 else None)

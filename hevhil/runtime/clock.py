@@ -42,6 +42,8 @@ class LatenessStats:
         self.samples = array("q")
         self.count = 0
         self.overruns = 0
+        self.overruns_first_s = 0  # of them in the run's first second: start-up, told apart
+        self._first_s_steps = max(1, 1_000_000_000 // period_ns)
         self.max_ns = 0
         self._bins: dict[int, int] = {}  # whole us -> samples, the whole run
         self._window: dict[int, int] = {}  # the same, since the window began
@@ -64,6 +66,8 @@ class LatenessStats:
         if lateness >= self.period_ns:
             self.overruns += 1
             self._window_overruns += 1
+            if self.count <= self._first_s_steps:
+                self.overruns_first_s += 1
         return lateness
 
     def percentile_ns(self, q: float) -> int:
@@ -80,7 +84,8 @@ class LatenessStats:
         return {"steps": self.count, "period_us": self.period_ns / 1e3,
                 "lateness_p50_us": self.percentile_ns(50) / 1e3,
                 "lateness_p99_us": self.percentile_ns(99) / 1e3,
-                "lateness_max_us": self.max_ns / 1e3, "overruns": self.overruns}
+                "lateness_max_us": self.max_ns / 1e3, "overruns": self.overruns,
+                "overruns_first_s": self.overruns_first_s}
 
     def close_window(self) -> dict[str, float | int]:
         """The figures since the last call (1 us bins; max exact), and a new window."""

@@ -376,4 +376,10 @@ def timing_line(t: Mapping[str, Any]) -> str:
         return f"{plural(t['steps'], 'step')}, not paced (lockstep), {rate or 0:.0f} steps/s"
     return (f"{plural(t['steps'], 'step')}, lateness p50 {t['lateness_p50_us']:.0f} us, "
             f"p99 {t['lateness_p99_us']:.0f} us, max {t['lateness_max_us']:.0f} us, "
-            f"overruns {t['overruns']}")
+            f"overruns {t['overruns']}{_first_second(t)}")
+
+
+def _first_second(t: Mapping[str, Any]) -> str:
+    """' (96 in the first second)': start-up's share of the overruns, when it has one."""
+    first = t.get("overruns_first_s")
+    return f" ({first} in the first second)" if first and t.get("overruns") else ""

@@ -82,3 +82,19 @@ def test_realtime_setup_reports_in_one_line() -> None:
     assert child.wait(30) == 0, child.tail()
     (line,) = child.lines
     assert "SCHED_FIFO" in line and "timer slack" in line
+
+
+def test_overruns_in_the_first_second_are_counted_apart() -> None:
+    from hevhil.runtime.clock import LatenessStats
+    from hevhil.runtime.nodes import timing_line
+
+    stats = LatenessStats(period_ns=1_000_000)
+    for k in range(3000):  # steps 0-999 are the first second; 3 late there, 2 later
+        late = k in (0, 1, 2, 1500, 2500)
+        stats.record(k * 1_000_000, k * 1_000_000 + (2_000_000 if late else 10_000))
+    figures = stats.summary()
+    assert figures["overruns"] == 5 and figures["overruns_first_s"] == 3
+    assert timing_line(figures).endswith("overruns 5 (3 in the first second)")
+    clean = LatenessStats(period_ns=1_000_000)
+    clean.record(0, 10_000)
+    assert timing_line(clean.summary()).endswith("overruns 0")
