@@ -37,9 +37,9 @@ from hevhil.canio.recording import add_log_argument
 from hevhil.console import plural
 from hevhil.harness.supervisor import Group, module_argv
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
-from hevhil.runtime import stop
+from hevhil.runtime import metrics, stop
 from hevhil.runtime.node_cli import EXIT_FAILED, EXIT_OK, EXIT_SAFE_STATE, EXIT_USAGE, seconds
-from hevhil.runtime.nodes import jsonable, timing_line
+from hevhil.runtime.nodes import PLANT_PERIOD_NS, jsonable, timing_line
 from hevhil.runtime.stop import Stopped
 
 NODES = ("ecu_node", "plant_node")  # in start order: the ECU first, it answers the plant
@@ -215,8 +215,11 @@ def render(result: dict[str, Any]) -> str:
             went_safe = True
         if (result.get("ended_in_safe_state") or {}).get(node):
             lines.append(f"  {node} safety: ENDED IN ITS SAFE STATE")
-    faulted = _fault_lines(result)
-    lines.extend(faulted)
+    if any(_missing(result.get(key)) for key in ("slip_start_s",)) and result.get("plant_steps"):
+        lines.append("  (" + metrics.no_slip_reason(
+            result["case"], result["plant_steps"] * PLANT_PERIOD_NS / 1e9) + ")")
+    fault_lines, faulted = _fault_lines(result)
+    lines.extend(fault_lines)
     lines.extend(_events_lines(result))
     lines.extend(_laps_lines(result))
     overran = any((result.get(f"{node}_timing") or {}).get("overruns") for node in ("plant", "ecu"))
@@ -239,10 +242,15 @@ REJECTED = ("crc", "dlc", "range", "value_table", "repeated", "wrong_sequence")
 BESIDE = (("frames_lost", "frames lost"), ("timeout", "timeouts"))
 
 
-def _fault_lines(result: dict[str, Any]) -> list[str]:
+def _missing(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
+
+
+def _fault_lines(result: dict[str, Any]) -> tuple[list[str], bool]:
     """Per node: the in-line faults it applied, and the frames it rejected per message and
-    kind (with frames lost, timeouts and junk datagrams): what a fault run did."""
-    lines = []
+    kind (with frames lost, timeouts and junk datagrams): what a fault run did; and whether
+    there was a fault (an in-line one, a rejected frame), not only frames missed."""
+    lines, faulted = [], False
     for node in ("plant", "ecu"):
         faults = result.get(f"{node}_faults") or {}
         by_message = faults.get("by_message") or {}
@@ -250,6 +258,7 @@ def _fault_lines(result: dict[str, Any]) -> list[str]:
             done = "; ".join(f"{name} " + ", ".join(f"{kind} {n}" for kind, n in kinds.items())
                              for name, kinds in by_message.items())
             lines.append(f"  {node} in-line faults: {done}")
+            faulted = True
         bus = result.get(f"{node}_bus") or {}
         told, rejected = [], False
         for name, counts in (bus.get("messages") or {}).items():
@@ -263,7 +272,8 @@ def _fault_lines(result: dict[str, Any]) -> list[str]:
         if told or junk:
             what = "rejected" if rejected or junk else "missed"  # lost frames, timeouts only
             lines.append(f"  {node} {what}: {'; '.join(told + junk)}")
-    return lines
+            faulted = faulted or what == "rejected"
+    return lines, faulted
 
 
 def _events_lines(result: dict[str, Any]) -> list[str]:

@@ -148,6 +148,14 @@ def slip_phase(t: np.ndarray, clutch_state: np.ndarray) -> tuple[float, float]:
     return float(t[start]), float(t[-1])
 
 
+def no_slip_reason(cases: str, t_end_s: float | None) -> str:
+    """Why a run's slip figures read n/a: it ended before the clutch slipped."""
+    span = (f"it ends at t={t_end_s:.2f} s" if t_end_s is not None
+            else "it ends before the transition")
+    return (f"n/a: the clutch never slipped in {cases}'s run ({span}), so there is no slip "
+            "phase to measure; a run or log through the mode transition has the figures")
+
+
 def compute(trace: Columns) -> dict[str, Any]:
     """Metrics and observables of one run from its trace.
 

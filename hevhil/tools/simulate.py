@@ -15,6 +15,7 @@ from hevhil.analysis.paper import CASE_NAMES, METRIC_COLUMNS, TABLE5
 from hevhil.config import load_config
 from hevhil.harness.simulate import simulate
 from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime import metrics
 from hevhil.runtime.drive_cycle import check_laps
 from hevhil.runtime.node_cli import DEFAULT_CASE, shipped_cases
 
@@ -50,20 +51,14 @@ def run_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-NO_SLIP = ("n/a: the clutch never slipped in {which}'s run ({span}), so there is no slip "
-           "phase to measure; a run or log through the mode transition has the figures")
-
-
 def no_slip_note(results: Sequence[dict[str, Any]]) -> str | None:
     """Why a row shows n/a: the cases whose run ended before the clutch slipped."""
     empty = [r for r in results if _missing(r.get("slip_start_s"))]
     if not empty:
         return None
-    which = ", ".join(r["case"] for r in empty)
-    ends = [r.get("t_end_s") for r in empty]
-    span = (f"it ends at t={max(e for e in ends if e is not None):.2f} s"
-            if any(e is not None for e in ends) else "it ends before the transition")
-    return NO_SLIP.format(which=which, span=span)
+    ends = [r["t_end_s"] for r in empty if r.get("t_end_s") is not None]
+    return metrics.no_slip_reason(", ".join(r["case"] for r in empty),
+                                  max(ends) if ends else None)
 
 
 def _missing(value: Any) -> bool:

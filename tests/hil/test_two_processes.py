@@ -197,3 +197,18 @@ def test_a_fault_runs_summary_shows_the_rejected_frames_and_blames_the_faults() 
     text = "\n".join(lines)
     assert "the safe states follow the faults above" in text
     assert "this host did not keep" not in text  # not the host's timing: the faults
+
+
+def test_frames_only_missed_are_no_fault_and_a_short_runs_n_a_says_why() -> None:
+    timing = {"steps": 4000, "lateness_p50_us": 1.0, "lateness_p99_us": 3e3,
+              "lateness_max_us": 9e3, "overruns": 40, "overruns_first_s": 30,
+              "period_us": 2000.0}
+    result = {"case": "III", "clock": "realtime", "plant_timing": timing, "ecu_timing": timing,
+              "plant_steps": 4000, "slip_start_s": math.nan, "slip_end_s": math.nan,
+              "plant_safety": {"safe_entries": 2}, "ecu_safety": {"safe_entries": 0},
+              "plant_bus": {"messages": {"ECU_Command": {"ok": 10, "timeout": 2}}}}
+    text = runner.render(result)
+    assert "  plant missed: ECU_Command timeouts 2" in text.splitlines()
+    assert "this host did not keep the 2 ms loop" in text and "follow the faults" not in text
+    assert "overruns 40 (30 in the first second)" in text
+    assert "(n/a: the clutch never slipped in III's run (it ends at t=4.00 s)" in text
