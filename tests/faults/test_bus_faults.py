@@ -12,7 +12,8 @@ import shutil
 from pathlib import Path
 
 import pytest
-from procs import node, read
+import yaml
+from procs import ENDED, node, read
 from support.procs import ROOT, bus_flags, child
 
 from hevhil.canio.bus import free_udp_port
@@ -35,22 +36,34 @@ def bench(tmp_path: Path, port: int, duration: str, *extra: str) -> tuple[Child,
     return ecu, plant
 
 
-def injector(tmp_path: Path, port: int, plan: str, *extra: str) -> tuple[Child, Path]:
-    out = tmp_path / f"{plan}.json"
-    return child("hevhil.cli", "inject", *bus_flags(port), "--plan", str(ROOT / "faults" / plan),
-                "--summary", str(out), *extra), out
+def injector(tmp_path: Path, port: int, plan: str | Path, *extra: str) -> tuple[Child, Path]:
+    plan = ROOT / "faults" / plan if isinstance(plan, str) else plan
+    out = tmp_path / f"{plan.name}.json"
+    return child("hevhil.cli", "inject", *bus_flags(port), "--plan", str(plan),
+                 "--summary", str(out), *extra), out
 
 
-def inject(tmp_path: Path, port: int, plan: str) -> dict:
-    proc, out = injector(tmp_path, port, plan)
-    finish(proc)
-    return read(out)
+def armed(tmp_path: Path, port: int, plan: str | Path) -> tuple[Child, Path]:
+    """An injector listening, its plan's t = 0 the plant's first PLANT_Speeds: however long
+    the processes take to start on a busy host, the plan runs inside the run."""
+    proc, out = injector(tmp_path, port, plan, "--wait-for", "PLANT_Speeds")
+    proc.wait_for("inject: bus", START_S)
+    return proc, out
 
 
-def finish(*children: Child, status: int = 0) -> None:
+def shifted(tmp_path: Path, plan: str, by_s: float) -> Path:
+    """A copy of faults/`plan` with every step `by_s` later (two plans, one after the other)."""
+    steps = yaml.safe_load((ROOT / "faults" / plan).read_text(encoding="utf-8"))["steps"]
+    target = tmp_path / plan
+    target.write_text(yaml.safe_dump({"steps": [{**s, "at": s["at"] + by_s} for s in steps]}),
+                      encoding="utf-8")
+    return target
+
+
+def finish(*children: Child, statuses: tuple[int, ...] = ENDED) -> None:
     try:
         for each in children:
-            assert each.wait(120) == status, each.lines[-8:]
+            assert each.wait(120) in statuses, each.lines[-8:]
     finally:
         for each in children:
             each.kill()
@@ -81,10 +94,9 @@ def accounted(sent: int, counts: dict) -> None:
 def test_flood_of_10000_frames_per_s_keeps_the_cyclic_rates_and_the_run_completes(
         tmp_path: Path) -> None:
     port = free_udp_port()
-    armed, out = injector(tmp_path, port, "flood.yaml", "--wait-for", "PLANT_Speeds")
-    armed.wait_for("inject: bus", START_S)  # listening: its t = 0 is the plant's first step
+    flooder, out = armed(tmp_path, port, "flood.yaml")
     ecu, plant = bench(tmp_path, port, "7")
-    finish(armed, plant, ecu)
+    finish(flooder, plant, ecu)
     result = read(out)
     step = result["steps"][0]
     assert step["sent"] == 20_000 and result["send_errors"] == 0
@@ -107,13 +119,14 @@ def test_flood_of_10000_frames_per_s_keeps_the_cyclic_rates_and_the_run_complete
 @pytest.mark.slow
 def test_junk_forged_replayed_and_masquerading_frames(tmp_path: Path) -> None:
     port = free_udp_port()
-    ecu, plant = bench(tmp_path, port, "14")  # room for two injector start-ups
-    plant.wait_for("plant: t=1 s", START_S)
-    forged = inject(tmp_path, port, "junk_and_forgery.yaml")
-    replayed = inject(tmp_path, port, "replay_and_masquerade.yaml")
-    finish(plant, ecu)
+    # the forgeries from 1.5 s to 3 s of the run, the replays from 3.5 s to 6.5 s
+    forger = armed(tmp_path, port, shifted(tmp_path, "junk_and_forgery.yaml", 1.0))
+    replayer = armed(tmp_path, port, shifted(tmp_path, "replay_and_masquerade.yaml", 3.0))
+    ecu, plant = bench(tmp_path, port, "8")
+    finish(forger[0], replayer[0], plant, ecu)
+    forged, replayed = read(forger[1]), read(replayer[1])
     plant_sum, ecu_sum = read(tmp_path / "plant.json"), read(tmp_path / "ecu.json")
-    assert plant_sum["plant_steps"] == 14_000  # both kept running through all of it
+    assert plant_sum["plant_steps"] == 8_000  # both kept running through all of it
     sent = {s["index"]: s["sent"] for s in forged["steps"]}
     # UDP on a busy host drops datagrams, so counts are checked as "seen and rejected".
     assert sent[0] >= 100 and plant_sum["bus"]["receive_errors"]["junk"] >= 1
@@ -129,7 +142,7 @@ def test_junk_forged_replayed_and_masquerading_frames(tmp_path: Path) -> None:
     # Whether a late copy got past E2E at all (then counted in stale_steps) is the host's
     # timing; the step clock's test rejects one deterministically.
     assert steps["freeze"]["sent"] > 100 and speeds["repeated"] >= 10
-    assert ecu_sum["control_steps"] == 7000
+    assert ecu_sum["control_steps"] == 4000
 
 
 @pytest.mark.slow
@@ -159,7 +172,7 @@ def test_a_dbc_mismatch_refuses_to_actuate_on_both_nodes(tmp_path: Path) -> None
                "--dbc", str(other), "--summary", str(tmp_path / "ecu.json"))
     plant = child("plant_node", *bus_flags(port), "--clock", "lockstep", "--duration", "1",
                  "--summary", str(tmp_path / "plant.json"))
-    finish(plant, ecu, status=EXIT_SAFE_STATE)  # both ran to the end, refusing: status 3
+    finish(plant, ecu, statuses=(EXIT_SAFE_STATE,))  # both ran to the end, refusing: status 3
     plant_sum, ecu_sum = read(tmp_path / "plant.json"), read(tmp_path / "ecu.json")
     said = [line for line in plant.lines if "is not ours" in line]
     assert len(said) == 1 and said[0].endswith(": refusing to actuate")

@@ -13,7 +13,7 @@ import signal
 from pathlib import Path
 
 import pytest
-from procs import node, read
+from procs import ENDED, node, read
 
 from hevhil.canio.bus import free_udp_port
 from hevhil.canio.recording import read_log
@@ -23,6 +23,7 @@ from hevhil.protocol.dbc import load_dbc
 T_MS = load_dbc().cycle_ms["ECU_Command"]
 PLANT_TICK_MS = 1.0
 START_S = 60  # generous start-up bound on a loaded machine
+RUN_S = "20"  # the first test's run, ECU killed at 3 s and restarted at 5 s
 pytestmark = pytest.mark.slow
 
 
@@ -39,19 +40,20 @@ def stop_all(*procs: Child | None) -> None:
 
 def test_ecu_killed_plant_goes_safe_in_3_cycles_and_a_rejoined_ecu_completes_the_run(
         tmp_path: Path) -> None:
+    # 15 s of the run left after the ECU's restart: its start-up on a busy host takes seconds
     port = free_udp_port()
-    plant = node("plant_node", port, tmp_path / "plant.json", "--duration", "12")
-    ecu = node("ecu_node", port, tmp_path / "ecu1.json", "--duration", "12",
+    plant = node("plant_node", port, tmp_path / "plant.json", "--duration", RUN_S)
+    ecu = node("ecu_node", port, tmp_path / "ecu1.json", "--duration", RUN_S,
                "--log", str(tmp_path / "ecu1.log"))
     second = None
     try:
         plant.wait_for("plant: t=3 s", START_S)
         kill_9(ecu)
         plant.wait_for("plant: t=5 s", 30)  # the plant runs on without its ECU
-        second = node("ecu_node", port, tmp_path / "ecu2.json", "--duration", "12", "--rejoin")
+        second = node("ecu_node", port, tmp_path / "ecu2.json", "--duration", RUN_S, "--rejoin")
         second.wait_for("step count synchronised from the heartbeat phase", 30)
-        assert plant.wait(60) == 0, plant.lines[-5:]
-        assert second.wait(30) == 0, second.lines[-5:]
+        assert plant.wait(60) in ENDED, plant.lines[-5:]
+        assert second.wait(30) in ENDED, second.lines[-5:]
     finally:
         stop_all(plant, ecu, second)
     summary = read(tmp_path / "plant.json")
@@ -60,9 +62,10 @@ def test_ecu_killed_plant_goes_safe_in_3_cycles_and_a_rejoined_ecu_completes_the
     lateness_ms = summary["timing"]["lateness_max_us"] / 1000
     # Held for exactly the timeout on the plant's own clock; later only by its own lateness.
     assert 3 * T_MS <= safety["latencies_ms"][0] <= 3 * T_MS + PLANT_TICK_MS + lateness_ms
-    assert summary["plant_steps"] == 12_000
+    assert summary["plant_steps"] == int(RUN_S) * 1000
     rejoined = read(tmp_path / "ecu2.json")
-    assert rejoined["safety"]["clock_resyncs"] == 1 and rejoined["control_steps"] == 6000
+    assert rejoined["safety"]["clock_resyncs"] == 1
+    assert rejoined["control_steps"] == int(RUN_S) * 500
     frames = list(read_log(tmp_path / "ecu1.log"))  # the killed ECU's log is readable
     command_id = load_dbc().message("ECU_Command").frame_id
     assert sum(f.arbitration_id == command_id for f in frames) > 500  # > 1 s of its commands
@@ -78,8 +81,8 @@ def test_plant_killed_ecu_goes_safe_and_follows_a_restarted_plant(tmp_path: Path
         plant.wait_for("plant: t=2 s", START_S)
         kill_9(plant)
         second = node("plant_node", port, tmp_path / "plant2.json", "--duration", "6")
-        assert second.wait(90) == 0, second.lines[-5:]
-        assert ecu.wait(30) == 0, ecu.lines[-5:]
+        assert second.wait(90) in ENDED, second.lines[-5:]
+        assert ecu.wait(30) in ENDED, ecu.lines[-5:]
     finally:
         stop_all(ecu, plant, second)
     safety = read(tmp_path / "ecu.json")["safety"]

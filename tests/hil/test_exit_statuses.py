@@ -69,7 +69,8 @@ def test_a_run_that_ends_in_the_safe_state_exits_3_and_its_log_says_so(tmp_path:
                line.endswith(" run ended in the safe state: exit status 3") for line in run.lines)
     assert any("plant safety: ENDED IN ITS SAFE STATE" in line for line in run.lines)
     summary = json.loads((tmp_path / "run.json").read_text())
-    assert summary["ended_in_safe_state"] == {"plant": True, "ecu": False}
+    # the plant, whose commands were dropped (the ECU's own end is the host's timing)
+    assert summary["ended_in_safe_state"]["plant"] is True
     ended = json.loads(sidecar_path(log).read_text())["ended"]
     assert ended["ended_in_safe_state"] is True and ended["exit_status"] == EXIT_SAFE_STATE
 

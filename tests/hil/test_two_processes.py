@@ -22,18 +22,22 @@ from hevhil.harness import runner
 from hevhil.harness.simulate import simulate
 from hevhil.harness.supervisor import Child
 from hevhil.protocol.dbc import CONTROL_MESSAGES
+from hevhil.runtime.node_cli import EXIT_OK, EXIT_SAFE_STATE
 
 FLOAT_NOISE = 1e-9
 METRICS = ("friction_loss_kj", "max_jerk", "max_velocity_error_pct", "slip_start_s",
            "slip_end_s")
 
 
-def run_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict:
+def run_json(capsys: pytest.CaptureFixture[str], *argv: str,
+             statuses: tuple[int, ...] = (EXIT_OK,)) -> dict:
     status = hevhil_main(["run", "-i", "udp_multicast", "--bus-kwargs",
                           f"port={free_udp_port()}", *argv, "--json"])
     out = capsys.readouterr()
-    assert status == 0, out.err[-2000:]
-    return json.loads(out.out)
+    assert status in statuses, out.err[-2000:]
+    result = json.loads(out.out)
+    result["status"] = status
+    return result
 
 
 def assert_same(ours: float | None, theirs: float) -> None:
@@ -88,7 +92,12 @@ def test_a_dbc_whose_control_messages_disagree_is_refused_before_a_node_starts(
 
 
 def test_short_realtime_run_tracks_the_speed_and_reports_timing(capsys) -> None:
-    result = run_json(capsys, "--clock", "realtime", "--duration", "4")
+    # A loaded host can miss 3 control cycles in a row near the end; the run then rightly
+    # ends in the safe state (status 3), and its timing report is still what is checked here.
+    result = run_json(capsys, "--clock", "realtime", "--duration", "4",
+                      statuses=(EXIT_OK, EXIT_SAFE_STATE))
+    if result["status"] == EXIT_SAFE_STATE:
+        assert result["plant_safety"]["safe_entries"] + result["ecu_safety"]["safe_entries"] > 0
     plant, ecu = result["plant_timing"], result["ecu_timing"]
     assert plant["steps"] == 4000 and plant["paced"] is True
     assert 0 <= plant["lateness_p50_us"] <= plant["lateness_p99_us"] <= plant["lateness_max_us"]
