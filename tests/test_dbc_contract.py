@@ -130,8 +130,11 @@ def test_full_range_values_round_trip_through_encode_and_decode(db) -> None:
 
 
 def test_the_readme_quotes_the_shipped_dbcs_hash() -> None:
-    """Every DBC hash the README names is the shipped file's (a changed DBC changes it)."""
-    readme = (DBC_PATH.parents[1] / "README.md").read_text(encoding="utf-8")
+    """Every DBC hash the README and its docs name is the shipped file's (a changed DBC
+    changes it)."""
+    root = DBC_PATH.parents[1]
+    readme = "\n".join(p.read_text(encoding="utf-8")
+                       for p in [root / "README.md", *sorted((root / "docs").glob("*.md"))])
     quoted = re.findall(r"DBC hash 0x([0-9A-Fa-f]{8})|hash ([0-9a-f]{8});", readme)
     assert quoted, "the README names no DBC hash"
     own = load_dbc(DBC_PATH).hash32

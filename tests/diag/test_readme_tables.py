@@ -1,4 +1,5 @@
-"""The README's diagnostics tables name the DIDs and DTCs the ECU has, and no others."""
+"""The diagnostics tables (docs/diagnostics.md, linked from the README) name the DIDs and DTCs
+the ECU has, and no others."""
 
 from __future__ import annotations
 
@@ -9,12 +10,11 @@ from hevhil.protocol.dbc import load_dbc
 from hevhil.protocol.uds.catalog import build_catalog
 from hevhil.protocol.uds.dtcs import dtc_table
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+README = Path(__file__).resolve().parents[2] / "docs" / "diagnostics.md"
 
 
 def _section() -> str:
-    text = README.read_text(encoding="utf-8")
-    return text.split("## Diagnostics: UDS over ISO-TP", 1)[1].split("\n## ", 1)[0]
+    return README.read_text(encoding="utf-8")
 
 
 def test_the_did_table_lists_every_did_with_its_name_and_access() -> None:
