@@ -7,7 +7,8 @@ a full period or more late is an overrun; the pacer does not skip deadlines, it 
 late steps back to back so simulated time stays on the grid, and counts them.
 
 `LatenessStats` is pure (times are passed in) so it is unit-tested without a clock; its
-memory stays bounded over an hour's run (raw samples up to a cap, then 1 us bins).
+memory stays bounded over an hour's run, however late a loaded host makes the steps (raw
+samples up to a cap, then 1 us bins to 10 ms and 1 % bins above).
 `WallClock` is the wall time a node's loop ran, however the loop ended.
 `realtime_setup()` asks for SCHED_FIFO and a 1 ns timer slack and reports in one line what
 it got; neither is required (an unprivileged container gets neither).
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import math
 import os
 import time
 from array import array
@@ -25,16 +27,22 @@ from collections.abc import Callable
 PR_SET_TIMERSLACK = 29  # linux/prctl.h
 DEFAULT_SPIN_NS = 200_000
 FIFO_PRIORITY = 10  # low among RT priorities: above normal tasks, below kernel IRQ threads
-KEEP_SAMPLES = 120_000  # raw lateness samples kept (2 min at 1 kHz, 960 kB); then 1 us bins
+KEEP_SAMPLES = 120_000  # raw lateness samples kept (2 min at 1 kHz, 960 kB); then bins
+EXACT_US = 10_000  # lateness binned to the us below 10 ms (five control periods) ...
+BIN_RATIO = 1.01  # ... and above it in bins 1 % wide: about 1,200 more bins up to 17 min
 
 
 class LatenessStats:
     """Lateness of each step start against its deadline, in ns; overruns counted.
 
     Memory stays bounded however long the run: the first `keep` samples are kept as they are
-    (percentiles exact while the run has no more), and every sample goes into 1 us bins, for
-    the whole run and for the present window (a lap: `close_window()` gives its figures and
-    starts the next). Beyond `keep` samples the percentiles come from the bins, to the us."""
+    (percentiles exact while the run has no more), and every sample goes into a bin, for the
+    whole run and for the present window (a lap: `close_window()` gives its figures and starts
+    the next). Bins are 1 us wide below `EXACT_US` and 1 % wide above it, so their number is
+    bounded by the lateness's logarithm, not by the lateness (1 us bins alone held a key per
+    distinct microsecond: 23 MiB in an hour on a host that made steps up to 2.3 s late).
+    Beyond `keep` samples the percentiles come from the bins: to the us below 10 ms, within
+    1 % above."""
 
     def __init__(self, period_ns: int, keep: int = KEEP_SAMPLES) -> None:
         self.period_ns = period_ns
@@ -54,9 +62,9 @@ class LatenessStats:
         self.count += 1
         if self.count <= self.keep:
             self.samples.append(lateness)
-        us = lateness // 1000
-        self._bins[us] = self._bins.get(us, 0) + 1
-        self._window[us] = self._window.get(us, 0) + 1
+        key = bin_of(lateness // 1000)
+        self._bins[key] = self._bins.get(key, 0) + 1
+        self._window[key] = self._window.get(key, 0) + 1
         if lateness > self.max_ns:
             self.max_ns = lateness
         if lateness > self._window_max_ns:
@@ -82,8 +90,13 @@ class LatenessStats:
                 "lateness_p99_us": self.percentile_ns(99) / 1e3,
                 "lateness_max_us": self.max_ns / 1e3, "overruns": self.overruns}
 
+    @property
+    def bins_held(self) -> int:
+        """How many bins the whole run's figures hold (bounded: see the class)."""
+        return len(self._bins)
+
     def close_window(self) -> dict[str, float | int]:
-        """The figures since the last call (1 us bins; max exact), and a new window."""
+        """The figures since the last call (from the bins; max exact), and a new window."""
         count = sum(self._window.values())
         figures = {"steps": count,
                    "lateness_p50_us": float(_binned(self._window, count, 50) // 1000),
@@ -98,16 +111,31 @@ def _rank(count: int, q: float) -> int:
     return int(max(1, -(-count * q // 100)))  # ceil without floats' rounding surprises
 
 
+def bin_of(us: int) -> int:
+    """The bin of a lateness in whole us: the us itself below EXACT_US, above it the number
+    of 1 % steps past EXACT_US (offset by EXACT_US), so bins sort as the lateness does."""
+    if us < EXACT_US:
+        return us
+    return EXACT_US + int(math.log(us / EXACT_US) / math.log(BIN_RATIO))
+
+
+def bin_floor_us(key: int) -> int:
+    """The lower edge, in us, of bin `key` (`bin_of`'s inverse at the edge)."""
+    if key < EXACT_US:
+        return key
+    return math.ceil(EXACT_US * BIN_RATIO ** (key - EXACT_US) - 1e-6)
+
+
 def _binned(bins: dict[int, int], count: int, q: float) -> int:
-    """Nearest-rank percentile in ns (the bin's lower edge) from 1 us bins; 0 if empty."""
+    """Nearest-rank percentile in ns (the bin's lower edge); 0 if empty."""
     if not count:
         return 0
     rank, seen = _rank(count, q), 0
-    for us in sorted(bins):
-        seen += bins[us]
+    for key in sorted(bins):
+        seen += bins[key]
         if seen >= rank:
-            return us * 1000
-    return max(bins) * 1000
+            return bin_floor_us(key) * 1000
+    return bin_floor_us(max(bins)) * 1000
 
 
 class Pacer:

@@ -26,6 +26,28 @@ def test_early_start_counts_as_zero_lateness() -> None:
     assert stats.summary()["lateness_p50_us"] == 0.0
 
 
+def test_a_host_that_makes_steps_seconds_late_holds_a_bounded_number_of_bins() -> None:
+    # An hour on a loaded host: steps up to 2.4 s late, every microsecond a different value.
+    stats = LatenessStats(MS, keep=1000)
+    late_us = [(k * 7919) % 2_400_000 for k in range(300_000)]  # spread over 0..2.4 s
+    for k, us in enumerate(late_us):
+        stats.record(k * MS, k * MS + us * 1000)
+    assert stats.bins_held < 12_000  # 1 us bins alone would hold about 300,000
+    ordered = sorted(late_us)
+    for q in (50, 99):
+        exact_us = ordered[-(-len(ordered) * q // 100) - 1]
+        assert 0.99 * exact_us <= stats.percentile_ns(q) / 1000 <= exact_us  # within 1 %
+    window = stats.close_window()
+    assert window["steps"] == 300_000 and window["lateness_max_us"] == max(late_us)
+
+
+def test_below_10_ms_the_bins_keep_the_microsecond() -> None:
+    stats = LatenessStats(MS, keep=10)
+    for k, us in enumerate(range(0, 10_000, 3)):
+        stats.record(k * MS, k * MS + us * 1000 + 999)  # the ns below the us are dropped
+    assert stats.percentile_ns(50) == 4_998_000 and stats.percentile_ns(100) == 9_999_000
+
+
 def test_empty_stats_are_zero() -> None:
     assert LatenessStats(MS).summary()["lateness_p99_us"] == 0.0
 
