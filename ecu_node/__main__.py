@@ -8,6 +8,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from ecu_node.diag.wiring import LoopDiagnostics, open_diagnostics
 from ecu_node.node import NODE, EcuNode
 from hevhil.runtime.node_cli import main_guard, node_parser
 from hevhil.runtime.nodes import duration_s, run_to_summary, start
@@ -26,9 +27,21 @@ def _run(args: argparse.Namespace) -> int:
     started = start(args, NODE)
     node = EcuNode(started, args.case, args.clock == "realtime", args.peer_timeout)
     n_control = started.timing.control_steps(duration_s(args, started.config))
-    return run_to_summary(started, lambda: node.run(n_control),
-                          lambda: node.summary(args.clock, args.case), args.summary,
-                          lambda summary: _report(node, summary))
+    try:
+        opened = open_diagnostics(args, started.dbc, node.ecu.calibration(),
+                                  lambda changes: node.ecu.calibrate(changes))
+    except BaseException:
+        started.close()
+        raise
+    if opened is not None:
+        node.diagnose(LoopDiagnostics(opened[0], started.dbc, started.events))
+    try:
+        return run_to_summary(started, lambda: node.run(n_control),
+                              lambda: node.summary(args.clock, args.case), args.summary,
+                              lambda summary: _report(node, summary))
+    finally:
+        if opened is not None:
+            opened[1].shutdown()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ecu_node.anti_jerk import ActiveDamper
 from ecu_node.calibration import calibrate, idle_governor
@@ -50,6 +50,10 @@ from hevhil.errors import ConfigError
 from hevhil.protocol.tables import ClutchState
 
 REQUIRED = ("EngineSpeed", "MotorSpeed", "VehicleSpeed", "ClutchState", "ClutchTorque")
+# The parameters a diagnostic tester may calibrate (hevhil.protocol.uds.catalog's calibration
+# DIDs by name): the surface's, shared by SMC and GP-SMC, and the fuzzy PI's gain ranges.
+SURFACE_PARAMETERS = {"smc.k": "k", "smc.chi": "chi", "smc.sigma": "sigma"}
+FUZZY_PARAMETERS = {f"fuzzy_pi.{name}": name for name in ("kp_min", "kp_max", "ki_min", "ki_max")}
 MOTOR_LAWS = ("ems", "smc", "gp_smc")
 ENGINE_LAWS = ("ems", "fuzzy_pi")
 
@@ -185,6 +189,40 @@ class Ecu:
         self.mode = Mode(mode)
         self._cmd = Cmd(force=self.cal.clutch.max_force if mode == Mode.HYBRID else 0.0)
         self.clutch.force = self._cmd.force
+
+    # -- what a diagnostic tester reads and calibrates --------------------------------------
+    @property
+    def sliding_surface(self) -> float:
+        """rad/s, the motor law's sliding variable s at its last step (0 before a slip)."""
+        return self._s
+
+    @property
+    def fuzzy_gains(self) -> tuple[float, float]:
+        """The fuzzy PI's current (Kp, Ki)."""
+        return self.fuzzy.pi.kp, self.fuzzy.pi.ki
+
+    def calibration(self) -> dict[str, float]:
+        """The calibratable parameters in effect, by their DID names."""
+        surface, fuzzy = self.cal.smc.surface, self.cal.fuzzy
+        return {**{name: getattr(surface, field) for name, field in SURFACE_PARAMETERS.items()},
+                **{name: getattr(fuzzy, field) for name, field in FUZZY_PARAMETERS.items()}}
+
+    def calibrate(self, changes: Mapping[str, float]) -> None:
+        """Put calibration writes into the controllers, between two steps (the node calls it
+        at a step boundary; the diagnostic server refuses writes while the clutch slips)."""
+        unknown = set(changes) - set(SURFACE_PARAMETERS) - set(FUZZY_PARAMETERS)
+        if unknown:
+            raise KeyError(f"calibrate: no parameter {', '.join(sorted(unknown))}")
+        surface = replace(self.cal.smc.surface, **{
+            SURFACE_PARAMETERS[n]: v for n, v in changes.items() if n in SURFACE_PARAMETERS})
+        fuzzy = replace(self.cal.fuzzy, **{
+            FUZZY_PARAMETERS[n]: v for n, v in changes.items() if n in FUZZY_PARAMETERS})
+        smc = replace(self.cal.smc, surface=surface)
+        gp_smc = replace(self.cal.gp_smc, smc=smc)
+        self.cal = replace(self.cal, smc=smc, gp_smc=gp_smc, fuzzy=fuzzy)
+        self.smc.params, self.smc.surface.params = smc, surface
+        self.gp_smc.params, self.gp_smc.surface.params = gp_smc, surface
+        self.fuzzy.params = fuzzy
 
     # -- per mode -------------------------------------------------------------------------
     def _command(self, mode: Mode, m: Meas, t: float, dt: float, demand: float,

@@ -25,9 +25,13 @@ from typing import Any
 
 import can
 
+from ecu_node.diag.fault_memory import FaultContext
+from ecu_node.diag.live import LiveValues
+from ecu_node.diag.wiring import LoopDiagnostics
 from ecu_node.ecu import Ecu
+from ecu_node.mode_manager import Mode
 from ecu_node.protocol import EcuProtocol
-from ecu_node.safety import EcuGuard, StepClock, StepPhase
+from ecu_node.safety import EcuGuard, StepClock, StepPhase, resync_mode
 from hevhil.errors import ConfigError
 from hevhil.protocol.codec import Decoder
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
@@ -71,8 +75,13 @@ class EcuNode:
         self._clock = clock  # the receiver's clock in realtime (injected by tests)
         config, dbc = started.config, started.dbc
         self.loop = started.timing
-        self.ecu = Ecu(config, EcuProtocol.from_dbc(dbc), case)
+        self._ecu_build = (config, EcuProtocol.from_dbc(dbc), case)  # an ECUReset builds anew
+        self.ecu = Ecu(*self._ecu_build)
         self.case_code = dbc.case_code(case)
+        self.slipping = dbc.code("ClutchState", "SLIPPING")
+        self.diag: LoopDiagnostics | None = None  # `diagnose()`: the UDS server in the loop
+        self.ecu_resets = 0
+        self._p99_us = 0.0  # the lateness p99 as the fault monitors last took it
         self.guard = EcuGuard(self.ecu, safe_command(dbc), dbc.code("ClutchState", "LOCKED"))
         self.events = started.events
         self.events.sim_time = self._event_time
@@ -123,6 +132,11 @@ class EcuNode:
         if rejoin:
             self.events.emit(Kind.RESTART, "ECU", "rejoining a run under way (--rejoin)",
                              "safe state until two PLANT_Heartbeats give the step count")
+
+    def diagnose(self, diag: LoopDiagnostics) -> None:
+        """Serve UDS from this loop: calibration at step boundaries, live values and one
+        request after each command, fault monitors at ECU_Status's cycle, ECUReset."""
+        self.diag = diag
 
     def run(self, n_control: int) -> None:
         """Answer the plant until its last step, or fail when it goes silent too early."""
@@ -180,6 +194,8 @@ class EcuNode:
         silence, told."""
         self._poll_watch()
         self._idle_silence()
+        if self.diag is not None and self.diag.idle():
+            self._reset_ecu(self._event_time())
 
     def _idle_silence(self) -> None:
         """Realtime, no frame for a poll: say once that the plant's data timed out (its
@@ -262,6 +278,8 @@ class EcuNode:
         valid = all(self.rx.valid(n, now_ns) for n in self.ids.values())
         # t as the in-process harness computes it, to the last bit: mode timers compare to it.
         t = self.loop.step_time(max(self.k, 0))
+        if self.diag is not None:
+            self.diag.apply_pending()  # a step boundary: writes queued since the last step
         usable = self.guard.usable
         command = self.guard.step(self.seen, valid and k is not None, self.identity.mismatch, t)
         if self.guard.usable != usable and (self.guard.safe_entries or self.guard.resyncs):
@@ -275,6 +293,50 @@ class EcuNode:
             self._close_lap(t)
         if not self.realtime:
             self._cyclic_frames(self.k * self.loop.control_ns)
+        if self.diag is not None and self.diag.after_step(self._live(t)):
+            self._reset_ecu(t)
+
+    def _live(self, t: float) -> LiveValues:
+        """The step as the diagnostic server reads it (0x22), one frozen record."""
+        ecu = self.ecu
+        kp, ki = ecu.fuzzy_gains
+        slipping = ecu.mode == Mode.CLUTCH_SLIP or \
+            int(self.seen.get("ClutchState", -1)) == self.slipping
+        return LiveValues(t, self.case_code, int(ecu.mode),
+                          float(self.seen.get("VehicleSpeed", 0.0)), ecu.sliding_surface, kp, ki,
+                          self._p99_us, self.timing.overruns, slipping)
+
+    def _reset_ecu(self, t: float | None) -> None:
+        """A UDS ECUReset answered: the ECU logic (controllers, mode manager, driver) built
+        anew from the configuration; it re-joins the running plant in the mode the plant's
+        data calls for. The fault memory, the security state and the bus stay."""
+        assert self.diag is not None
+        self.ecu = self.guard.ecu = Ecu(*self._ecu_build)
+        self.ecu_resets += 1
+        if self.guard.usable and t is not None:
+            mode = resync_mode(self.ecu, self.seen, t, self.guard.clutch_locked)
+            action = f"controllers rebuilt from the configuration, resuming in {mode.name}"
+        else:
+            action = ("controllers rebuilt from the configuration; the safe state until the "
+                      "plant's data is valid")
+        self.diag.restarted()
+        self.events.emit(Kind.RESTART, "ECU", f"logic restarted by a UDS ECUReset "
+                         f"({self.diag.reset_name})", action, t_s=t)
+
+    def _monitor(self) -> None:
+        """The fault monitors on the receivers' state (at ECU_Status's cycle, once the plant
+        was heard: waiting for it at start-up is no fault)."""
+        if self.diag is None or self.k < 0:
+            return
+        self._p99_us = self.timing.binned_percentile_ns(99) / 1e3
+        now = self._receiver_now()
+        safe = not self.guard.usable and self.guard.safe_entries > 0
+        t = self._event_time() or 0.0
+        context = FaultContext(t, int(self.ecu.mode), float(self.seen.get("VehicleSpeed", 0.0)))
+        mismatch = None if self.identity.peer_hash is None else self.identity.mismatch
+        self.diag.monitor(context, self.rx.states, now, safe, self.guard.safe_entries,
+                          mismatch, self.timing.overruns, self.k,
+                          self._why_safe(now)[0] if safe else None)
 
     def _guard_changed(self, t: float, now_ns: int) -> None:
         """The safe state entered or left (not at start-up): one event, why and what now."""
@@ -328,6 +390,7 @@ class EcuNode:
             status = {"Case": self.case_code, "SlidingVariable": 0.0, "EngineSpeedTarget": 0.0,
                       **self.guard.status(), "Overruns": self.timing.overruns}
             self.tx.send("ECU_Status", status)
+            self._monitor()
         if self.heartbeat_due.due(clock_ns):
             self._send_heartbeat()
 
@@ -354,4 +417,6 @@ class EcuNode:
                            "synchronised": self.clock.synchronised,
                            "dbc_identity": self.identity.summary()},
                 "faults": {**self.hook.counts, "by_message": self.hook.by_message}
-                if self.hook else None}
+                if self.hook else None,
+                "diagnostics": None if self.diag is None else
+                {**self.diag.summary(), "ecu_resets": self.ecu_resets}}

@@ -13,6 +13,11 @@ The node reports each monitor's result, as often as it runs it:
   was tested and did not fail in the cycle that ends, then starts the new cycle;
 - `clear()` (0x14) sets every status to 0x50 and drops snapshots and counters.
 
+Who wants to hear of a DTC once sets `on_confirmed(definition, snapshot)` (a DTC confirmed:
+its first failure since the last clear) and `on_cleared(definitions)` (a 0x14 cleared DTCs
+that had failed since the last clear); both are called outside the lock, in the thread that
+reported or cleared (the node's loop: it runs the monitors and polls the server).
+
 confirmedDTC does not age out, and no DTC asks for the warning lamp (bit 7 is not
 supported). The memory outlives the ECU logic: the node keeps one for the process, so DTCs are
 kept across an ECUReset. It is written by the control loop and read by the diagnostic thread,
@@ -23,7 +28,7 @@ path without it, since the loop makes one report per monitor per step.
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from hevhil.protocol.uds import dtcs as d
@@ -74,6 +79,8 @@ class FaultMemory:
         if len(self._entries) != len(table):
             raise ValueError("fault memory: two DTCs share a code")
         self._lock = threading.Lock()
+        self.on_confirmed: Callable[[d.DtcDef, Snapshot], None] | None = None
+        self.on_cleared: Callable[[list[d.DtcDef]], None] | None = None
 
     @property
     def codes(self) -> tuple[int, ...]:
@@ -91,6 +98,7 @@ class FaultMemory:
             return  # nothing changes: no lock on the control loop's common path
         with self._lock:
             new_failure = failed and not entry.status & d.TEST_FAILED
+            confirmed = failed and not entry.status & d.CONFIRMED
             entry.status = _after(entry.status, failed)
             if not new_failure:
                 return
@@ -101,6 +109,8 @@ class FaultMemory:
             entry.latest = snapshot
             if entry.first is None:
                 entry.first = snapshot
+        if confirmed and self.on_confirmed is not None:
+            self.on_confirmed(entry.definition, snapshot)
 
     def new_operation_cycle(self) -> None:
         with self._lock:
@@ -116,11 +126,16 @@ class FaultMemory:
         """Clear every DTC, or the one DTC `group`; False if `group` is neither."""
         if group != d.ALL_DTCS and group not in self._entries:
             return False
+        cleared = []
         with self._lock:
             for code, entry in self._entries.items():
                 if group in (d.ALL_DTCS, code):
+                    if entry.status & d.TEST_FAILED_SINCE_LAST_CLEAR:
+                        cleared.append(entry.definition)
                     entry.status, entry.occurrences = d.STATUS_AFTER_CLEAR, 0
                     entry.first = entry.latest = None
+        if cleared and self.on_cleared is not None:
+            self.on_cleared(cleared)
         return True
 
     def status(self, code: int) -> int:

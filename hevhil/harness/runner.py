@@ -169,6 +169,7 @@ def combine(case: str, summaries: dict[str, dict[str, Any]]) -> dict[str, Any]:
             "plant_bus": plant.get("bus"), "ecu_bus": ecu.get("bus"),
             "plant_safety": plant.get("safety"), "ecu_safety": ecu.get("safety"),
             "plant_faults": plant.get("faults"), "ecu_faults": ecu.get("faults"),
+            "ecu_diagnostics": ecu.get("diagnostics"),
             "plant_laps": plant.get("laps"), "ecu_laps": ecu.get("laps"),
             "plant_steps": plant.get("plant_steps"), "ecu_control_steps": ecu.get("control_steps"),
             "ended_in_safe_state": {node: s.get("ended_in_safe_state")

@@ -107,6 +107,11 @@ class MessageState:
         self._check_timeout(now_ns)
         return self.last_good_ns is not None and not self._faulted and not self._timed_out
 
+    def timed_out(self, now_ns: int) -> bool:
+        """No used frame for the timeout (or none since start-up's allowance) at `now_ns`."""
+        self._check_timeout(now_ns)
+        return self._timed_out
+
     def age_ns(self, now_ns: int) -> int | None:
         """Time since the last used frame, or None before the first."""
         return None if self.last_good_ns is None else now_ns - self.last_good_ns

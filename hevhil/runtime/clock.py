@@ -75,6 +75,11 @@ class LatenessStats:
             return int(ordered[_rank(len(ordered), q) - 1])
         return _binned(self._bins, self.count, q)
 
+    def binned_percentile_ns(self, q: float) -> int:
+        """The percentile from the 1 us bins (to the us, at the cost of the bins alone: no
+        sort of the kept samples, so a loop can ask for it while it runs)."""
+        return _binned(self._bins, self.count, q) if self.count else 0
+
     def summary(self) -> dict[str, float | int]:
         """JSON-friendly figures in microseconds."""
         return {"steps": self.count, "period_us": self.period_ns / 1e3,

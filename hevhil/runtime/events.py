@@ -49,6 +49,8 @@ class Kind(enum.StrEnum):
     SEND_OUTAGE = "send_outage"
     SEND_RESUMED = "send_resumed"
     OVERRUNS = "overruns"
+    DTC_SET = "dtc_set"
+    DTC_CLEARED = "dtc_cleared"
     STOPPED = "stopped"
     ENDED = "ended"
 

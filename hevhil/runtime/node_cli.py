@@ -2,9 +2,9 @@
 
 `node_flags()` is the parent parser of the flags of a run (python-can's bus flags from
 `hevhil.canio.bus`, then --clock, --case, --config, --dbc, --duration or --repeat,
---peer-timeout, --rejoin, --faults, and -v/--quiet, --debug). `python -m plant_node`,
-`python -m ecu_node` and `hevhil run` all take it, so a flag added here reaches both nodes
-with no second copy.
+--peer-timeout, --rejoin, --uds-secret-file, --faults, and -v/--quiet, --debug).
+`python -m plant_node`, `python -m ecu_node` and `hevhil run` all take it, so a flag added
+here reaches both nodes with no second copy.
 `node_parser` adds what belongs to one process (--summary, --log).
 
 `main_guard` parses, sets up the console (`hevhil.console`), takes SIGTERM and SIGINT as
@@ -34,6 +34,7 @@ from hevhil.canio.recording import add_log_argument
 from hevhil.config.paths import default_config_dir
 from hevhil.errors import BusError, DbcError, HevhilError
 from hevhil.protocol.dbc import load_dbc
+from hevhil.protocol.uds.security import ENVIRONMENT
 from hevhil.runtime import stop
 from hevhil.runtime.stop import Stopped
 
@@ -124,6 +125,9 @@ def node_flags() -> argparse.ArgumentParser:
     run.add_argument("--rejoin", action="store_true",
                      help="ECU: join a run already under way (after a restart): take the step "
                           "count from the plant's heartbeat phase before actuating")
+    run.add_argument("--uds-secret-file", type=Path, metavar="FILE",
+                     help="ECU: the UDS SecurityAccess secret for calibration writes (default: "
+                          f"${ENVIRONMENT}, else an insecure bench default it names at start)")
     run.add_argument("--faults", type=Path, metavar="FILE",
                      help="in-line fault plan each node applies to what it receives (default: "
                           "faults.yaml in the config folder, if there is one)")
