@@ -1,7 +1,8 @@
 """The ECU's event stream is where a DTC memory will hear of its faults: each condition an
 event reports is a DTC of the ECU's table by name, and a memory subscribed to the stream sets
-and clears them. The adapter here is the whole of the subscription (a sketch for the node's
-diagnostics, which do not run in the node yet)."""
+and clears them. The adapter here is the whole of the subscription. (The node's own fault
+memory is fed by its monitors from the receivers' state, ecu_node.diag.wiring, and tells
+its DTCs on this stream: tests/diag/test_in_node.py.)"""
 
 from __future__ import annotations
 
