@@ -8,7 +8,9 @@ from pathlib import Path
 import cantools
 import pytest
 
+from hevhil.protocol.uds.catalog import FUNCTIONAL_REQUEST_ID, PHYSICAL_REQUEST_ID, RESPONSE_ID
 from hevhil.tools.busload import (
+    DIAGNOSTIC_BUDGET,
     BusLoadError,
     bus_load,
     diagnostic_headroom,
@@ -148,5 +150,15 @@ def test_diagnostic_traffic_is_budgeted_beside_the_cyclic_load() -> None:
     # one 8-byte frame each way per request: 2 x 135 bits x 50/s = 2.7 % of 500 kbit/s
     assert (request.bits_per_s + answer.bits_per_s) / result.bitrate == pytest.approx(0.027)
     fits = diagnostic_headroom(result)
-    assert result.load + fits * 270 / 500_000 <= 0.40 < result.load + (fits + 1) * 270 / 500_000
-    assert "total with UDS" in render(result, 50)
+    assert fits * 270 / 500_000 <= DIAGNOSTIC_BUDGET < (fits + 1) * 270 / 500_000
+    assert fits >= 50  # a tester at 50 requests/s fits in the diagnostic budget
+    assert "UDS                  at 50 requests/s: 2.70% of its own 3% budget (room for 55 " \
+        "requests/s); cyclic 39.09% of 40%; both 41.79%" in render(result, 50)
+
+
+def test_the_diagnostic_ids_lose_arbitration_to_every_dbc_message() -> None:
+    """Why diagnostics have a budget of their own: on CAN the lowest ID wins, and every cyclic
+    frame's ID is below the tester's and the ECU's."""
+    db = cantools.database.load_file(DBC_PATH)
+    assert max(m.frame_id for m in db.messages) < min(FUNCTIONAL_REQUEST_ID,
+                                                       PHYSICAL_REQUEST_ID, RESPONSE_ID)

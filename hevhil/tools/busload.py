@@ -10,10 +10,13 @@ Run `hevhil busload [DBC] [--bitrate N] [--uds-rate R]` (or `python -m hevhil.to
 to print the table.
 
 Diagnostic traffic (UDS over ISO-TP, `hevhil.protocol.uds.catalog`) is not in the DBC and has no
-cycle:
-it is budgeted apart, as a tester making R single-frame requests per second, each a request on
-0x7E0 and an answer on 0x7E8, both padded to 8 bytes. The table shows it beside the cyclic
-total and says how many such requests per second fit inside the budget.
+cycle: it has a budget of its own, DIAGNOSTIC_BUDGET beside the cyclic frames' BUDGET, counted as
+a tester making R single-frame requests per second, each a request on 0x7E0 and an answer on
+0x7E8, both padded to 8 bytes. Its IDs are above every DBC ID (a test holds them there), so on
+CAN they lose arbitration to any cyclic frame that is waiting: a diagnostic frame can delay a
+cyclic one by at most its own length once it has started, the blocking the lowest-priority
+frame of any bus causes, and never takes the cyclic frames' share. The table shows the
+diagnostic load beside the cyclic total and how many requests per second fit in its budget.
 """
 
 from __future__ import annotations
@@ -32,7 +35,8 @@ from hevhil.config.paths import default_dbc_path
 from hevhil.errors import DbcError
 from hevhil.protocol.uds.catalog import PHYSICAL_REQUEST_ID, RESPONSE_ID
 
-BUDGET = 0.40  # the share of the bus the project allows itself, worst case
+BUDGET = 0.40  # the share of the bus the cyclic frames may take, worst case
+DIAGNOSTIC_BUDGET = 0.03  # the diagnostic traffic's own share beside them (UDS_RATE fits)
 UDS_RATE = 50.0  # requests/s: a tester polling live values at 50 Hz
 
 log = logging.getLogger(__name__)
@@ -98,10 +102,10 @@ def diagnostic_load(requests_per_s: float = UDS_RATE) -> tuple[EventLoad, ...]:
             EventLoad("UDS answer", RESPONSE_ID, bits, requests_per_s))
 
 
-def diagnostic_headroom(result: BusLoad, budget: float = BUDGET) -> int:
-    """Single-frame UDS requests per second that fit beside the cyclic load in the budget."""
+def diagnostic_headroom(result: BusLoad, budget: float = DIAGNOSTIC_BUDGET) -> int:
+    """Single-frame UDS requests per second that fit in the diagnostic budget."""
     per_request = sum(event.bits for event in diagnostic_load(1.0))
-    return max(0, int((budget - result.load) * result.bitrate // per_request))
+    return max(0, int(budget * result.bitrate // per_request))
 
 
 def frame_bits_worst_case(dlc: int, extended: bool = False) -> int:
@@ -158,9 +162,11 @@ def render(result: BusLoad, uds_rate: float = UDS_RATE) -> str:
     for event in events:
         lines.append(f"{event.name:<20} 0x{event.frame_id:03X} {8:>3} {event.bits:>4} "
                      f"{event.frames_per_s:>5g}/s {event.bits_per_s / result.bitrate:>7.2%}")
-    with_uds = result.load + sum(event.bits_per_s for event in events) / result.bitrate
-    lines.append(f"{'total with UDS':<20} at {uds_rate:g} requests/s: {with_uds:.2%}; "
-                 f"inside the {BUDGET:.0%} budget: {diagnostic_headroom(result)} requests/s")
+    uds = sum(event.bits_per_s for event in events) / result.bitrate
+    lines.append(f"{'UDS':<20} at {uds_rate:g} requests/s: {uds:.2%} of its own "
+                 f"{DIAGNOSTIC_BUDGET:.0%} budget (room for {diagnostic_headroom(result)} "
+                 f"requests/s); cyclic {result.load:.2%} of {BUDGET:.0%}; both "
+                 f"{result.load + uds:.2%}")
     return "\n".join(lines)
 
 
