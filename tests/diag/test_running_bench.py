@@ -29,7 +29,7 @@ from support.procs import ROOT, bus_flags, child
 from uds_bench import CODECS
 from udsoncan.client import Client
 from udsoncan.connections import PythonIsoTpConnection
-from udsoncan.exceptions import NegativeResponseException
+from udsoncan.exceptions import NegativeResponseException, TimeoutException
 
 from hevhil.canio import bus as hbus
 from hevhil.canio.bus import free_udp_port
@@ -66,11 +66,10 @@ def nodes(tmp_path: Path, port: int, duration: str) -> tuple[Child, Child]:
 @contextmanager
 def uds_client(port: int) -> Iterator[Client]:
     """udsoncan over can-isotp, physical addressing 0x7E0 -> 0x7E8, on a bus of its own."""
-    config = hbus.resolve(argparse.Namespace(interface="udp_multicast", channel=None,
-                                             bus_kwargs={"port": port}))
-    bus = can.Bus(interface="udp_multicast", channel=config["channel"], port=port,
-                  hop_limit=config["hop_limit"],
-                  can_filters=[{"can_id": 0x7E8, "can_mask": 0x7FF, "extended": False}])
+    # python-can's udp_multicast bus as the nodes open theirs: host-local, the answer ID
+    # filtered in the kernel and a deep receive buffer, so a busy test process loses nothing
+    bus, _ = hbus.open_bus(argparse.Namespace(interface="udp_multicast", channel=None,
+                                              bus_kwargs={"port": port}), [0x7E8])
     notifier = can.Notifier(bus, [], timeout=0.05)
     address = isotp.Address(isotp.AddressingMode.Normal_11bits, txid=0x7E0, rxid=0x7E8)
     stack = isotp.NotifierBasedCanStack(bus, notifier, address=address,
@@ -187,11 +186,15 @@ def test_the_cyclic_frames_keep_their_rates_while_a_tester_reads_at_50_requests_
         first = plant.wait_for("plant: t=2 s", START_S)
         assert first
         pace = threading.Event()  # never set: its wait is the tester's clock
+        unanswered = 0
         with uds_client(port) as client:
             start = time.time()
             begun = time.monotonic()
             for i in range(LOAD_REQUESTS):
-                assert read(client, ECU_TIME) > 0
+                try:
+                    assert read(client, ECU_TIME) > 0
+                except TimeoutException:
+                    unanswered += 1  # a tester asks again; told below
                 pace.wait(max(0.0, begun + (i + 1) / REQUESTS_PER_S - time.monotonic()))
             end = time.time()
         finish(plant, ecu)
@@ -201,6 +204,7 @@ def test_the_cyclic_frames_keep_their_rates_while_a_tester_reads_at_50_requests_
     achieved = LOAD_REQUESTS / (end - start)
     assert achieved > 0.5 * REQUESTS_PER_S, f"the tester made only {achieved:.0f} requests/s"
     ecu_sum = read_json(tmp_path / "ecu.json")
+    assert unanswered == 0, (unanswered, ecu_sum["diagnostics"], ecu_sum["timing"])
     assert ecu_sum["diagnostics"]["answers"]["positive"] >= LOAD_REQUESTS
     t0 = min(m.timestamp for m in read_log(tmp_path / "ecu.log") if m.is_rx
              and m.arbitration_id == PLANT_SPEEDS)  # the plant's first step, as the ECU saw it
