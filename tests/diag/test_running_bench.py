@@ -195,7 +195,11 @@ def test_a_tester_reads_clears_and_calibrates_while_a_realtime_case_iii_run_goes
     told = [(e["kind"], e["subject"]) for e in ecu_sum["events"]
             if e["kind"] in ("dtc_set", "dtc_cleared")]
     assert ("dtc_set", "U10B1-83") in told and ("dtc_cleared", "fault memory") in told
-    print(f"tester asked again {ask.repeats} times; ECU answers {diagnostics['answers']}")
+    print(f"tester asked again {ask.repeats} times; ECU answers {diagnostics['answers']}; "
+          f"max jerk {metrics['max_jerk']:.3f} m/s^3, slip {metrics['slip_start_s']:.3f}-"
+          f"{metrics['slip_end_s']:.3f} s; ECU response p99 "
+          f"{ecu_sum['timing']['lateness_p99_us']:.0f} us, overruns "
+          f"{ecu_sum['timing']['overruns']}")
 
 
 def rate(log: Path, frame_id: int, start: float, end: float) -> float:
