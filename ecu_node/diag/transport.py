@@ -33,6 +33,7 @@ from typing import Any
 import can
 
 from ecu_node.diag.server import UdsServer
+from hevhil.canio.inbox import count_error, is_junk
 from hevhil.errors import HevhilError
 from hevhil.protocol.uds.catalog import (
     FUNCTIONAL_REQUEST_ID,
@@ -94,14 +95,27 @@ class DiagEndpoint:
         return answered
 
     def _read(self, wait_s: float) -> None:
-        frame = self.bus.recv(wait_s)
+        frame = self._recv(wait_s)
         while frame is not None:
             inbox = self._inbox.get(frame.arbitration_id)
             if inbox is not None and not (frame.is_extended_id or frame.is_error_frame
                                           or frame.is_remote_frame):
                 inbox.append(self._isotp.CanMessage(arbitration_id=frame.arbitration_id,
                                                     data=bytes(frame.data)))
-            frame = self.bus.recv(0.0)
+            frame = self._recv(0.0)
+
+    def _recv(self, wait_s: float) -> can.Message | None:
+        """The next frame, or None; a reception error is counted and never reaches the loop
+        that polls (a junk datagram on udp_multicast is skipped, a failing socket tried
+        again at the next poll)."""
+        while True:
+            try:
+                return self.bus.recv(wait_s)
+            except can.CanError as exc:
+                count_error(self.errors, exc)
+                if not is_junk(exc):
+                    return None
+                wait_s = 0.0
 
     def _answer(self, request: bytes, addressing: str) -> None:
         self.requests[addressing] += 1

@@ -123,3 +123,36 @@ def test_the_round_trip_benchmark_runs() -> None:
     lines = measure(20)
     assert [line.split(":")[0] for line in lines] == [
         "python-can frame echo", "UDS read, one DID", "UDS read, 13 DIDs (103 bytes)"]
+
+
+class _Flaky(can.BusABC):
+    """A bus handle whose datagrams are junk first (python-can could not unpack them), then a
+    socket error, then `frames`."""
+
+    def __init__(self, frames: list[can.Message]) -> None:
+        self.frames, self.sent = frames, []
+        self.errors: list[Exception] = []
+        for cause in (ValueError("unpack"), ValueError("unpack"), OSError("down")):
+            error = can.CanOperationError("failed to unpack")
+            error.__cause__ = cause
+            self.errors.append(error)
+        super().__init__(channel=None)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if self.errors:
+            raise self.errors.pop(0)
+        return (self.frames.pop(0) if self.frames else None), False
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self.sent.append(msg)
+
+
+def test_junk_and_a_failing_socket_are_counted_and_never_reach_the_loop(bench: Bench) -> None:
+    bus = _Flaky([_frame("3E 00")])
+    try:
+        endpoint = DiagEndpoint(bus, bench.server)
+        assert endpoint.poll() == 0  # two junk datagrams skipped, the socket error: next poll
+        assert endpoint.errors == {"junk": 2, "bus_error": 1}
+        assert endpoint.poll() == 1 and bytes(bus.sent[0].data[:3]) == bytes.fromhex("02 7E 00")
+    finally:
+        bus.shutdown()
