@@ -84,7 +84,7 @@ class LatenessStats:
         return _binned(self._bins, self.count, q)
 
     def binned_percentile_ns(self, q: float) -> int:
-        """The percentile from the 1 us bins (to the us, at the cost of the bins alone: no
+        """The percentile from the bins (to the us below 10 ms, at the cost of the bins alone: no
         sort of the kept samples, so a loop can ask for it while it runs)."""
         return _binned(self._bins, self.count, q) if self.count else 0
 
