@@ -32,6 +32,7 @@ from ecu_node.ecu import Ecu
 from ecu_node.mode_manager import Mode
 from ecu_node.protocol import EcuProtocol
 from ecu_node.safety import EcuGuard, StepClock, StepPhase, resync_mode
+from hevhil.console import plural
 from hevhil.errors import ConfigError
 from hevhil.protocol.codec import Decoder
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
@@ -144,7 +145,7 @@ class EcuNode:
         if not self.clock.synchronised and n_control > period:
             raise ConfigError(f"--rejoin: the heartbeat phase fixes the step only within "
                               f"{period * self.loop.control_ns / 1e9:g} s; this run has "
-                              f"{n_control} steps")
+                              f"{plural(n_control, 'step')}")
         self.laps.laps = max(1, -(-n_control // self.laps.steps_per_lap))
         with self.wall:
             self._answer(n_control)

@@ -24,6 +24,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from hevhil.canio import live_runs
 from hevhil.canio.bus import add_bus_arguments, open_bus
 from hevhil.errors import ConfigError, HevhilError
 from hevhil.protocol.dbc import load_dbc
@@ -89,19 +90,22 @@ def add_diag_arguments(parser: argparse.ArgumentParser) -> None:
     # they default to "not given", so they never undo one given before the action.
     again = argparse.ArgumentParser(add_help=False, argument_default=argparse.SUPPRESS)
     _options(again, given_only=True)
-    actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
+    actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True,
+                                    help="what to ask the ECU (ACTION --help for its own)")
     add = functools.partial(actions.add_parser, parents=[again])
     dtc = add("read-dtc", help="DTCs by status mask, with snapshots")
     dtc.add_argument("--mask", type=_mask, default=dtcs.FAILED_MASK,
                      help="status mask (default: 0x%(default)02X, failed since the last clear)")
     add("clear-dtc", help="clear the fault memory (0x14)")
     read = add("read", help="read DIDs (0x22)")
-    read.add_argument("dids", nargs="+", metavar="DID")
+    read.add_argument("dids", nargs="+", metavar="DID",
+                      help="DIDs by name or hex number (mode, F195, smc.chi ...)")
     write = add("write", help="write a calibration DID (0x10, 0x27, 0x2E)")
-    write.add_argument("did", metavar="DID")
-    write.add_argument("value", type=float, metavar="VALUE")
+    write.add_argument("did", metavar="DID", help="a writable calibration DID (name or hex)")
+    write.add_argument("value", type=float, metavar="VALUE",
+                       help="the new value, in the DID's unit")
     session = add("session", help="change the diagnostic session (0x10)")
-    session.add_argument("session", choices=("default", "extended"))
+    session.add_argument("session", choices=("default", "extended"), help="the session")
     reset = add("reset", help="restart the ECU logic (0x11)")
     reset.add_argument("--soft", action="store_true", help="soft reset instead of hard")
 
@@ -137,7 +141,9 @@ def _client(args: argparse.Namespace, catalog: Catalog) -> Iterator[Any]:
         quiet.propagate = False
         if not quiet.handlers:
             quiet.addHandler(logging.NullHandler())
+    live_runs.follow_announced(args, "diag")
     bus, description = open_bus(args, receive_ids=[RESPONSE_ID])
+    args.bus_description = description  # for the line that says why no answer came
     print(f"hevhil diag: {description}", file=sys.stderr)
     notifier = can.Notifier(bus, [], timeout=0.1)  # stop() waits for one recv
     address = isotp.Address(isotp.AddressingMode.Normal_11bits, txid=PHYSICAL_REQUEST_ID,
@@ -274,8 +280,14 @@ def run_diag(args: argparse.Namespace) -> int:
         print(f"hevhil diag: {args.action}: the ECU refused: {exc.response.code_name} "
               f"(0x{code:02X})", file=sys.stderr)
         return EXIT_REFUSED
-    except (uds_errors.TimeoutException, uds_errors.InvalidResponseException,
-            uds_errors.UnexpectedResponseException) as exc:
+    except uds_errors.TimeoutException as exc:
+        silence = live_runs.Silence("diag", args, getattr(args, "bus_description", "the bus"),
+                                    after_s=args.timeout)
+        print(f"hevhil diag: {args.action}: {type(exc).__name__}: {exc}; "
+              f"{silence.line().replace('nothing heard', 'no answer from the ECU', 1)}",
+              file=sys.stderr)
+        return EXIT_REFUSED
+    except (uds_errors.InvalidResponseException, uds_errors.UnexpectedResponseException) as exc:
         print(f"hevhil diag: {args.action}: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_REFUSED
     print(json.dumps(result, indent=2) if args.json else "\n".join(lines))

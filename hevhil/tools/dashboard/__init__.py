@@ -21,6 +21,7 @@ from pathlib import Path
 import can
 
 from hevhil.canio import bus as hbus
+from hevhil.canio import live_runs
 from hevhil.config import load_config
 from hevhil.errors import ConfigError, HevhilError
 from hevhil.protocol.dbc import load_dbc
@@ -88,6 +89,7 @@ def run_dashboard(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise HevhilError(f"cannot serve on {args.host}:{args.port}: "
                           f"{exc.strerror or exc} (another dashboard? try --port)") from None
+    live_runs.follow_announced(args, "dashboard")
     bus, description = hbus.open_bus(args, [m.frame_id for m in dbc.db.messages])  # deep buffer
     flags = bus_flags(args)
     hint = "hevhil run " + " ".join(flags)
@@ -97,6 +99,9 @@ def run_dashboard(args: argparse.Namespace) -> int:
     if args.control:
         dash.control = RunControl(flags, bus_plans(args.faults or FAULTS_FOLDER, dbc), dbc.path)
         dash.token = new_token()
+    # the page and the console say why the bus is silent (live.silence_reason), with the run
+    # announced on another bus, if one is
+    state.elsewhere = live_runs.Silence("dashboard", args, description).elsewhere
     notifier = can.Notifier(bus, [server.Listener(state, lock)], timeout=0.1)
     port = sock.getsockname()[1]
     shown_host = f"[{args.host}]" if ":" in args.host else args.host
