@@ -90,34 +90,35 @@ def events_table(state: MonitorState, shown_n: int = EVENTS_SHOWN, boxed: bool =
 
 
 def _header(state: MonitorState) -> Text:
+    return Text(" | ".join([_bus(state), *_traffic(state, compact=False)]), style="bold")
+
+
+def _bus(state: MonitorState) -> str:
+    return f"bus {state.bus_description}" if state.bus_description else "bus"
+
+
+def _traffic(state: MonitorState, compact: bool) -> list[str]:
+    """The header's traffic parts: frames, rate, load, and what was ignored or failed."""
     measured, worst = state.bus_load()
-    parts = [f"bus {state.bus_description}" if state.bus_description else "bus",
-             f"{plural(state.frames, 'frame')}, {state.frame_rate():.0f} frames/s",
-             f"load {measured:.1%} of {state.bitrate / 1000:g} kbit/s "
-             f"(<= {worst:.1%} with worst-case stuffing)"]
+    load = f"load {measured:.1%} of {state.bitrate / 1000:g} kbit/s"
+    parts = [f"{plural(state.frames, 'frame')}, {state.frame_rate():.0f}"
+             + ("/s" if compact else " frames/s"),
+             load + (f" (<= {worst:.1%})" if compact
+                     else f" (<= {worst:.1%} with worst-case stuffing)")]
     if state.ignored:
         parts.append("ignored " + ", ".join(f"{k} {v}" for k, v in sorted(state.ignored.items())))
     if state.bus_errors:
         parts.append(f"bus errors {state.bus_errors}")
     if state.logged_to:
-        parts.append(f"logging to {state.logged_to}")
-    return Text(" | ".join(parts), style="bold")
+        parts.append(("log " if compact else "logging to ") + str(state.logged_to))
+    return parts
 
 
 def _header_lines(state: MonitorState) -> list[Text]:
     """The header as two lines cut to the terminal: the traffic, then the bus."""
-    measured, worst = state.bus_load()
-    parts = [f"{plural(state.frames, 'frame')}, {state.frame_rate():.0f}/s",
-             f"load {measured:.1%} of {state.bitrate / 1000:g} kbit/s (<= {worst:.1%})"]
-    if state.ignored:
-        parts.append("ignored " + ", ".join(f"{k} {v}" for k, v in sorted(state.ignored.items())))
-    if state.bus_errors:
-        parts.append(f"bus errors {state.bus_errors}")
-    if state.logged_to:
-        parts.append(f"log {state.logged_to}")
-    bus = f"bus {state.bus_description}" if state.bus_description else "bus"
+    parts = _traffic(state, compact=True)
     return [Text(" | ".join(parts), style="bold", no_wrap=True, overflow="ellipsis"),
-            Text(bus, no_wrap=True, overflow="ellipsis")]
+            Text(_bus(state), no_wrap=True, overflow="ellipsis")]
 
 
 def messages_table(state: MonitorState, columns: str = "full", boxed: bool = True) -> Table:
