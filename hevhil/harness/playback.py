@@ -134,7 +134,8 @@ class Playback:
             now = time.monotonic()
             if now >= deadline:
                 raise PeerLost(f"no frame of the {self.node} within {self.timeout_s:g} s: is "
-                               f"it running on the same bus, on the lockstep clock?")
+                               f"it running on the same bus, on the lockstep clock? (a node "
+                               f"still starting on a busy host: give it --peer-timeout S)")
             if self.leads and now >= resend_at:
                 self._send(self._before[-1])
                 resend_at = now + ANNOUNCE_S

@@ -25,7 +25,7 @@ from typing import Any
 import can
 
 from hevhil.canio import bus as hbus
-from hevhil.canio import multicast_scope
+from hevhil.canio import live_runs, multicast_scope
 from hevhil.canio.inbox import Inbox
 from hevhil.errors import BusError, ConfigError
 from hevhil.protocol.dbc import Dbc, load_dbc
@@ -185,6 +185,7 @@ def junk_target(config: dict[str, Any], plan: Plan) -> tuple[str, int, str] | No
 def run_inject(args: argparse.Namespace) -> int:
     dbc = load_dbc(args.dbc)
     plan = load_plan(args.plan, dbc, "bus")
+    live_runs.follow_announced(args, "inject")  # no bus asked for: the one run on this host
     target = junk_target(hbus.resolve(args), plan)
     # It watches and answers DBC messages only: its own flood of a foreign ID stays in the kernel.
     bus, description = hbus.open_bus(args, [m.frame_id for m in dbc.db.messages])

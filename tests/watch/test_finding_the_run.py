@@ -15,6 +15,7 @@ from support.procs import bus_flags, child
 
 from hevhil.canio import bus as hbus
 from hevhil.canio import live_runs
+from hevhil.canio.bus import free_udp_port
 from hevhil.cli import build_parser
 from hevhil.cli import main as hevhil_main
 from hevhil.harness import runner
@@ -66,6 +67,20 @@ def test_a_watch_tool_without_bus_flags_follows_the_one_announced_run(runs_dir) 
         live_runs.follow_announced(given, "dump")
         assert hbus.resolve(given)["port"] == 43113
     assert not path.exists()
+
+
+def test_inject_without_bus_flags_puts_its_plan_on_the_announced_run(runs_dir, tmp_path) -> None:
+    port = free_udp_port()
+    plan = tmp_path / "flood.yaml"
+    plan.write_text("steps:\n  - {at: 0.0, for: 0.1, action: flood, id: 0x123, rate_hz: 1000}\n")
+    with live_runs.announced(bus_args("--bus-kwargs", f"port={port}"), port):
+        listener, _ = hbus.open_bus(bus_args("--bus-kwargs", f"port={port}"))
+        try:
+            assert hevhil_main(["inject", "--plan", str(plan)]) == 0
+            frame = listener.recv(WAIT_S)
+            assert frame is not None and frame.arbitration_id == 0x123
+        finally:
+            listener.shutdown()
 
 
 def test_a_dead_runs_announcement_is_ignored_and_removed(runs_dir, tmp_path) -> None:

@@ -62,6 +62,8 @@ def open_client(scheduler: str | None, workers: int | None) -> Iterator:
             yield client
         return
     n = workers or os.cpu_count() or 1
+    if not logging.getLogger().isEnabledFor(logging.DEBUG):  # -v shows Dask's own lines
+        logging.getLogger("distributed").setLevel(logging.WARNING)
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                       dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
