@@ -508,9 +508,10 @@ def test_vcan0_down_mid_run_nodes_go_safe_and_resume(tmp_path: Path,
         assert summary["bus"]["send_errors"].get("CanOperationError", 0) >= 1, summary["bus"]
     for node, prefix in SETTINGS.items():  # and said so, once per outage
         lines = procs[node].lines
-        assert any(line.startswith(f"{prefix}: cannot send ") for line in lines), outputs[node]
-        assert any(line.startswith(f"{prefix}: sending again after ") for line in lines), \
-            outputs[node]
+        assert any(line.startswith(f"{prefix}: ") and " cannot be sent: " in line
+                   for line in lines), outputs[node]
+        assert any(line.startswith(f"{prefix}: ") and " sent again after " in line
+                   for line in lines), outputs[node]
     # The safe state, entered and left: the plant's command guard (hold, then SAFE: torque
     # ramped to zero, clutch open) and the ECU's data guard (safe output, then its mode
     # re-synchronised with the plant's); the frames after `up` above show both resumed.

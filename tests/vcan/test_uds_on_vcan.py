@@ -201,4 +201,7 @@ def test_udsoncan_reads_dids_and_dtcs_and_calibrates_an_ecu_on_vcan0(tmp_path: P
     assert summary["bus"]["messages"]["PLANT_Speeds"]["crc"] == 1, summary["bus"]
     told = [(e["kind"], e["subject"]) for e in summary["events"]
             if e["kind"] in ("dtc_set", "dtc_cleared")]
-    assert told == [("dtc_set", "U10B1-83"), ("dtc_cleared", "fault memory")], told
+    # The bad CRC's DTC set once, then the memory cleared (under TCG the ECU's loop also
+    # misses deadlines, and the overrun DTC may be set beside it)
+    ours = [event for event in told if event[1] in ("U10B1-83", "fault memory")]
+    assert ours == [("dtc_set", "U10B1-83"), ("dtc_cleared", "fault memory")], told
