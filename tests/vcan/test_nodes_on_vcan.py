@@ -50,7 +50,7 @@ from hevhil.config import load_config
 from hevhil.config.paths import default_config_dir
 from hevhil.harness.link import Link
 from hevhil.harness.runner import combine, forwarded, private_port
-from hevhil.harness.supervisor import Child
+from hevhil.harness.supervisor import Child, module_argv
 from hevhil.protocol.codec import Encoder
 from hevhil.protocol.dbc import COUNTER, CRC, STEP, Dbc, load_dbc
 from hevhil.runtime.node_cli import EXIT_OK, EXIT_SAFE_STATE
@@ -467,9 +467,10 @@ def test_vcan0_down_mid_run_nodes_go_safe_and_resume(tmp_path: Path,
     procs: dict[str, Child] = {}
     try:
         capture.start()
+        # Each node in a process of its own, not a fork of this one: a fork taken beside the
+        # capture's and the other node's reader threads hung one run in two in the guest.
         for node, node_argv in _node_argvs(argv, tmp_path).items():
-            main = _ecu_main if node == "ecu_node" else _plant_main
-            procs[node] = _forked(node, main, node_argv)
+            procs[node] = Child(node, module_argv(node, *node_argv))
         plant = procs["plant_node"]
         capture.wait_until(_frames_after(0, lambda m: _standard(m, ids["ECU_Command"])), WAIT_S,
                            "ECU_Command before the link goes down")
