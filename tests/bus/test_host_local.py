@@ -9,6 +9,7 @@ heard there, the same run with `interface=` the first end's address is.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import shutil
@@ -100,11 +101,18 @@ def test_junk_sender_sends_on_the_interface_it_is_given() -> None:
 
 # -- the stand-in LAN -----------------------------------------------------------------------
 
+@functools.cache
 def _lan_unavailable() -> str | None:
     if os.geteuid() != 0:
         return "the stand-in LAN needs root (network namespaces and a veth pair)"
     if shutil.which("ip") is None:
         return "the stand-in LAN needs iproute2's `ip` (network namespaces and veth)"
+    probe = f"hevhil-lan-probe-{os.getpid()}"
+    try:
+        _ip("netns", "add", probe)
+    except subprocess.CalledProcessError as exc:
+        return f"cannot make network namespaces here: {exc.stderr.decode().strip()}"
+    _ip("netns", "delete", probe)
     return None
 
 
@@ -118,11 +126,8 @@ def lan() -> Iterator[tuple[str, str]]:
     tag = uuid.uuid4().hex[:6]
     a, b = f"hevhil-lan-a-{tag}", f"hevhil-lan-b-{tag}"
     end_a, end_b = f"hla{tag}", f"hlb{tag}"
-    try:
-        _ip("netns", "add", a)
-        _ip("netns", "add", b)
-    except subprocess.CalledProcessError as exc:
-        pytest.skip(f"cannot make network namespaces here: {exc.stderr.decode().strip()}")
+    _ip("netns", "add", a)  # the skip condition made one already: a failure here is real
+    _ip("netns", "add", b)
     try:
         _ip("link", "add", end_a, "netns", a, "type", "veth", "peer", "name", end_b, "netns", b)
         for ns, end, address in ((a, end_a, LAN_A), (b, end_b, LAN_B)):

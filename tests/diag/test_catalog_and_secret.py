@@ -1,5 +1,5 @@
-"""The DID coding both ends share, the seed/key algorithm against RFC 4231's vector, and where
-the secret comes from."""
+"""The DID coding both ends share, the SecurityAccess seed/key algorithm against RFC 4231's vector,
+and where the secret comes from."""
 
 from __future__ import annotations
 

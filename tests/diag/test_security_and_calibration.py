@@ -1,5 +1,6 @@
-"""SecurityAccess and guarded calibration writes, asked by udsoncan: the seed/key exchange, the
-lock-out after wrong keys, and a write that is queued, refused or applied at the next step."""
+"""SecurityAccess and guarded calibration writes, asked by udsoncan: the SecurityAccess seed/key
+exchange, the lock-out after wrong keys, and a write that is queued, refused or applied at the next
+step."""
 
 from __future__ import annotations
 

@@ -1,9 +1,9 @@
 """SecurityAccess's seed and key, and where the shared secret comes from.
 
-The seed is 4 random bytes; the key is the first 4 bytes of HMAC-SHA256(secret, seed), so only
-a tester that holds the secret can answer, and a recorded seed/key pair does not answer the
-next seed. The secret is resolved in one place, in this order: `--uds-secret-file FILE` (its
-bytes, one trailing newline dropped), then the HEVHIL_UDS_SECRET environment variable, then a
+The SecurityAccess seed is 4 random bytes; the key is the first 4 bytes of HMAC-SHA256(secret,
+seed), so only a tester that holds the secret can answer, and a recorded seed/key pair does not
+answer the next seed. The secret is resolved in one place, in this order: `--uds-secret-file FILE`
+(its bytes, one trailing newline dropped), then the HEVHIL_UDS_SECRET environment variable, then a
 bench default that is in this source file for anyone to read: the node says so at start.
 """
 
