@@ -18,9 +18,10 @@ log = logging.getLogger("ecu_node")
 
 def _report(node: EcuNode, summary: dict[str, Any]) -> None:
     timing = summary["timing"]
-    log.info("%d control steps; response p50 %.0f us p99 %.0f us max %.0f us; overruns %s",
+    deadline = f"overruns {timing['overruns']}" if timing["paced"] else "lockstep: no deadline"
+    log.info("%d control steps; response p50 %.0f us p99 %.0f us max %.0f us; %s",
              node.k + 1, timing["lateness_p50_us"], timing["lateness_p99_us"],
-             timing["lateness_max_us"], timing["overruns"])
+             timing["lateness_max_us"], deadline)
 
 
 def _run(args: argparse.Namespace) -> int:

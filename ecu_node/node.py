@@ -18,6 +18,7 @@ lateness; one longer than a control period is an overrun (the plant could not us
 
 from __future__ import annotations
 
+import copy
 import logging
 import time
 from collections.abc import Callable
@@ -51,6 +52,7 @@ from hevhil.runtime.nodes import (
     safe_command,
 )
 from hevhil.runtime.stop import request
+from hevhil.runtime.warm_up import codec_first_calls, prepare
 from hevhil.runtime.watch import OverrunWatch, ReceiveWatch, timed_out
 
 log = logging.getLogger(__name__)
@@ -64,6 +66,7 @@ SAFE_ACTION = "safe state: zero torque, clutch open, PlantDataInvalid set"
 SILENT_ACTION = ("nothing to answer: the plant's own timeout takes it to its safe state; the "
                  "ECU answers in its safe state until the plant's data is valid again")
 LATE_ANSWERS = "the commands went out a control period or more after their trigger"
+NO_DEADLINE_NS = 2**62  # a lockstep answer's "period": none is ever late by it
 
 
 class EcuNode:
@@ -118,7 +121,8 @@ class EcuNode:
         self.peer_timeout_s, self.silence_timeout_s = peer_timeout_s, silence_timeout_s
         self.seen: dict[str, float] = {}
         self.k = -1  # last control step answered, unwrapped
-        self.timing = LatenessStats(self.loop.control_ns)
+        # lockstep has no deadline: the response times are kept, no answer is an overrun
+        self.timing = LatenessStats(self.loop.control_ns if realtime else NO_DEADLINE_NS)
         self.t0_ns = self._clock()
         self.now_ns = 0
         self.stop = request()
@@ -147,8 +151,16 @@ class EcuNode:
                               f"{period * self.loop.control_ns / 1e9:g} s; this run has "
                               f"{plural(n_control, 'step')}")
         self.laps.laps = max(1, -(-n_control // self.laps.steps_per_lap))
+        if self.realtime:  # before the first heartbeat, which starts the plant's clock
+            log.info("%s", prepare(self._first_calls))
         with self.wall:
             self._answer(n_control)
+
+    def _first_calls(self) -> None:
+        """The warm-up's calls: the codec's, then a control step on a copy of the ECU and its
+        guard fed the decoded zeros (the run's own ECU and codecs are untouched)."""
+        seen = codec_first_calls(self.io.dbc, NODE)
+        copy.deepcopy(self.guard).step(seen, True, False, 0.0)
 
     def _answer(self, n_control: int) -> None:
         last_heard = time.monotonic()
@@ -404,7 +416,8 @@ class EcuNode:
 
     def summary(self, clock: str, case: str) -> dict[str, Any]:
         timing: dict[str, Any] = dict(self.timing.summary())
-        timing.update(response_p99_us=timing["lateness_p99_us"], wall_s=self.wall.seconds())
+        timing.update(response_p99_us=timing["lateness_p99_us"], wall_s=self.wall.seconds(),
+                      paced=self.realtime, period_us=self.loop.control_ns / 1e3)
         return {"node": "ecu", "clock": clock, "case": case, "control_steps": self.k + 1,
                 "wall_s": self.wall.seconds(), "timing": timing,
                 "ended_in_safe_state": self.ended_in_safe_state, "laps": self.laps.summary(),

@@ -18,6 +18,7 @@ ECU_Heartbeat whose DbcHash differs from ours (DbcIdentity) makes it refuse at o
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import time
@@ -42,6 +43,7 @@ from hevhil.runtime.nodes import (
 )
 from hevhil.runtime.stop import WAIT_SLICE_S, request
 from hevhil.runtime.trace import Trace
+from hevhil.runtime.warm_up import codec_first_calls, prepare
 from hevhil.runtime.watch import OverrunWatch, ReceiveWatch
 from plant_node.plant import Plant
 from plant_node.safety import CommandGuard, GuardState
@@ -130,6 +132,7 @@ class PlantNode:
     def run_realtime(self, n_control: int, pacer: Pacer | None = None) -> None:
         """Paced plant steps for `n_control` control steps (`pacer`: the 1 ms one, or a
         benchmark's instrumented one)."""
+        log.info("%s", prepare(self._first_calls))
         self.await_peer()
         pacer = pacer or Pacer(self.loop.plant_ns)
         self.timing = pacer.stats
@@ -156,6 +159,15 @@ class PlantNode:
             self.overruns.poll(self.timing.overruns, now_ns, t)
 
     # -- start-up -----------------------------------------------------------------------
+    def _first_calls(self) -> None:
+        """The warm-up's calls: the codec's, then a step and the cyclic frames' values on a
+        copy of the plant (the run's own plant, codecs and trace are untouched)."""
+        codec_first_calls(self.io.dbc, NODE)
+        plant = copy.deepcopy(self.plant)
+        plant.step(self.guard.safe, self.loop.plant_dt, slope=self.slope)
+        Trace().record(plant.t, self.cycle.speed_kmh(plant.t), plant.measurements(),
+                       self.guard.safe)
+
     def await_peer(self) -> None:
         """Wait for the ECU's heartbeat, so step 0 is not sent before anyone listens."""
         probe = self._before_start = Decoder(self.io.dbc, NODE, start_ns=time.monotonic_ns())

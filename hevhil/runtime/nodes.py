@@ -374,6 +374,10 @@ def timing_line(t: Mapping[str, Any]) -> str:
     if t.get("lateness_p50_us") is None:
         rate = t.get("steps_per_s")
         return f"{plural(t['steps'], 'step')}, not paced (lockstep), {rate or 0:.0f} steps/s"
+    if t.get("paced") is False:  # a lockstep ECU: how fast it answered, against no deadline
+        return (f"{plural(t['steps'], 'step')}, response p50 {t['lateness_p50_us']:.0f} us, "
+                f"p99 {t['lateness_p99_us']:.0f} us, max {t['lateness_max_us']:.0f} us "
+                "(lockstep: no deadline, so no overruns)")
     return (f"{plural(t['steps'], 'step')}, lateness p50 {t['lateness_p50_us']:.0f} us, "
             f"p99 {t['lateness_p99_us']:.0f} us, max {t['lateness_max_us']:.0f} us, "
             f"overruns {t['overruns']}{_first_second(t)}")
