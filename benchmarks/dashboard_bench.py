@@ -1,10 +1,12 @@
 """Section 7: the dashboard beside a realtime HIL run (case III, ~1.5 k frames/s).
 
 One realtime run of `python -m ecu_node` and the probed plant (benchmarks.plant_probe) on a
-port of its own, in four phases of equal length: off, on, off, on. "On" is `hevhil dashboard`
-on the run's bus with a headless Chromium page open on it (Debian's, through Playwright);
-"off" is neither. The plant's per-step lateness is split by the phase its deadline fell in,
-so the nodes' lateness with and without the dashboard is compared within the same run.
+port of its own, in phases of equal length: off, on, off, on (`pairs` of them). "On" is
+`hevhil dashboard` on the run's bus with a headless Chromium page open on it (Debian's,
+through Playwright); "off" is neither. The plant's per-step lateness is split by the phase
+its deadline fell in, so the nodes' lateness with and without the dashboard is compared
+within the same run; each phase's own figures are kept too, so the spread between two "off"
+phases (the host's noise) stands beside the difference between off and on.
 While on: the dashboard's and Chromium's CPU (from /proc, % of one core), the page's updates
 per second, frame-to-screen latency (the newest frame's kernel receive time to the second
 animation frame after the update that carried it, measured in the page) and page weight.
@@ -12,12 +14,16 @@ animation frame after the update that carried it, measured in the page) and page
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import re
 import signal
+import sys
+import tempfile
 import time
 import urllib.request
+from collections.abc import Sequence
 from pathlib import Path
 
 from benchmarks import browser, machine
@@ -139,20 +145,21 @@ def realtime_pair(port: int, seconds: float, workdir: Path) -> tuple[Child, Chil
     return plant, ecu, samples_file
 
 
-def run(phase_s: float, workdir: Path) -> dict:
+def run(phase_s: float, workdir: Path, pairs: int = len(PHASES) // 2) -> dict:
+    phases = ("off", "on") * pairs
     problem = browser.missing()
     if problem is not None:
         return {"skipped": problem}
     from playwright.sync_api import sync_playwright
 
     port = free_udp_port()
-    plant, ecu, samples_file = realtime_pair(port, len(PHASES) * phase_s + MARGIN_S, workdir)
+    plant, ecu, samples_file = realtime_pair(port, len(phases) * phase_s + MARGIN_S, workdir)
     windows: dict[str, list[tuple[int, int]]] = {"off": [], "on": []}
     opened: list[dict] = []
     try:
         plant.wait_for("plant: t=1 s", WAIT_S)  # the loop is running
         with sync_playwright() as playwright:
-            for index, phase in enumerate(PHASES):
+            for index, phase in enumerate(phases):
                 if phase == "on":
                     opened.append(on_phase(playwright, dashboard_argv(port), phase_s,
                                            workdir / f"dashboard-{index}.log"))
@@ -170,7 +177,7 @@ def run(phase_s: float, workdir: Path) -> dict:
         ecu.kill()
     if not alive:
         return {"error": done_plant.output.strip().splitlines()[-3:]}
-    return {"phase_s": phase_s, "phases": list(PHASES), "each_open": opened,
+    return {"phase_s": phase_s, "phases": list(phases), "each_open": opened,
             "load_end": machine.load_average(),
             **_lateness(json.loads(samples_file.read_text(encoding="utf-8")), windows),
             "open": _mean(opened)}
@@ -189,7 +196,19 @@ def _lateness(samples: dict, windows: dict[str, list[tuple[int, int]]]) -> dict:
                               for name, values in split.items()}
     on, off = summarise_ns(split["on"]), summarise_ns(split["off"])
     out["p99_on_over_off"] = ratio(on["p99_us"], off["p99_us"])
+    phases = sorted((start, end, name) for name, spans in windows.items()
+                    for start, end in spans)
+    out["each_phase"] = [{"phase": name, **_phase_figures(samples, start, end)}
+                         for start, end, name in phases]
     return out
+
+
+def _phase_figures(samples: dict, start_ns: int, end_ns: int) -> dict:
+    """p50 / p99 / max and overruns of the steps due in one phase."""
+    t0, period = samples["t0_ns"], samples["period_ns"]
+    first = max(0, -(-(start_ns - t0) // period))
+    last = max(first, -(-(end_ns - t0) // period))
+    return summarise_ns(samples["lateness_ns"][first:last], period)
 
 
 def _mean(phases: list[dict]) -> dict:
@@ -206,3 +225,23 @@ def _max(values: list) -> float | None:
 def _avg(values: list) -> float | None:
     numbers = [v for v in values if v is not None]
     return sum(numbers) / len(numbers) if numbers else None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.dashboard_bench",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--phase-s", type=float, default=10.0, help="seconds a phase (default 10)")
+    parser.add_argument("--pairs", type=int, default=2, help="off/on pairs (default 2)")
+    parser.add_argument("--json", type=Path, help="write the result to this file")
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        result = run(args.phase_s, Path(tmp), args.pairs)
+    text = json.dumps(result, indent=1, default=str)
+    print(text)
+    if args.json:
+        args.json.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
