@@ -131,6 +131,7 @@ class EcuNode:
         self.sent_before_last: dict[str, int] | None = None  # ... before its last step came
         self._silence_told = False
         self._safe_since = 0.0
+        self.warm_up: str | None = None  # what the real-time warm-up did (None: lockstep)
         lap_steps = round(cycle.lap_s / (self.loop.control_ns / 1e9))
         self.laps = Laps("ecu", cycle.lap_s, lap_steps, 1, log)
         self._lap_marks = (0, 0)  # safe-state entries and events when the lap began
@@ -152,7 +153,8 @@ class EcuNode:
                               f"{plural(n_control, 'step')}")
         self.laps.laps = max(1, -(-n_control // self.laps.steps_per_lap))
         if self.realtime:  # before the first heartbeat, which starts the plant's clock
-            log.info("%s", prepare(self._first_calls))
+            self.warm_up = prepare(self._first_calls)
+            log.info("%s", self.warm_up)
         with self.wall:
             self._answer(n_control)
 
@@ -417,7 +419,8 @@ class EcuNode:
     def summary(self, clock: str, case: str) -> dict[str, Any]:
         timing: dict[str, Any] = dict(self.timing.summary())
         timing.update(response_p99_us=timing["lateness_p99_us"], wall_s=self.wall.seconds(),
-                      paced=self.realtime, period_us=self.loop.control_ns / 1e3)
+                      paced=self.realtime, period_us=self.loop.control_ns / 1e3,
+                      warm_up=self.warm_up)
         return {"node": "ecu", "clock": clock, "case": case, "control_steps": self.k + 1,
                 "wall_s": self.wall.seconds(), "timing": timing,
                 "ended_in_safe_state": self.ended_in_safe_state, "laps": self.laps.summary(),

@@ -100,6 +100,7 @@ class PlantNode:
         self.now_ns = 0  # receiver time of the last step: simulated (lockstep) or monotonic
         self._safe_since = 0.0
         self._before_start: Decoder | None = None
+        self.warm_up: str | None = None  # what the real-time warm-up did (None: lockstep)
         self._receiver(0)
 
     @property
@@ -132,7 +133,8 @@ class PlantNode:
     def run_realtime(self, n_control: int, pacer: Pacer | None = None) -> None:
         """Paced plant steps for `n_control` control steps (`pacer`: the 1 ms one, or a
         benchmark's instrumented one)."""
-        log.info("%s", prepare(self._first_calls))
+        self.warm_up = prepare(self._first_calls)
+        log.info("%s", self.warm_up)
         self.await_peer()
         pacer = pacer or Pacer(self.loop.plant_ns)
         self.timing = pacer.stats
@@ -317,7 +319,8 @@ class PlantNode:
                           overruns_first_s=None)
         wall_s = self.wall_s
         timing.update(steps=self.steps_done, paced=bool(self.timing.count), wall_s=wall_s,
-                      steps_per_s=self.steps_done / wall_s if wall_s > 0 else None)
+                      steps_per_s=self.steps_done / wall_s if wall_s > 0 else None,
+                      warm_up=self.warm_up)
         result["timing"] = timing
         result["safety"] = {**self.guard.summary(), "dbc_identity": self.identity.summary()}
         result["ended_in_safe_state"] = self.ended_in_safe_state

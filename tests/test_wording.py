@@ -26,3 +26,10 @@ def test_a_lap_line_counts_in_english() -> None:
                                         "lateness_max_us": 1000.0, "overruns": 1}}
     line = lap_line(record, 2)
     assert "1 overrun;" in line and "1 safe state, 1 event" in line
+
+
+def test_a_lockstep_ecu_reads_as_response_times_against_no_deadline() -> None:
+    answered = {"steps": 2, "lateness_p50_us": 70.0, "lateness_p99_us": 150.0,
+                "lateness_max_us": 200.0, "overruns": 0, "paced": False}
+    assert timing_line(answered) == ("2 steps, response p50 70 us, p99 150 us, max 200 us "
+                                     "(lockstep: no deadline, so no overruns)")

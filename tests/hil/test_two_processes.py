@@ -63,6 +63,11 @@ def test_short_lockstep_run_ends_in_the_in_process_state(capsys) -> None:
     # A clean run: neither node went safe, and the safety record says so.
     assert result["plant_safety"]["safe_entries"] == 0 and result["ecu_safety"]["safe_entries"] == 0
     assert result["plant_faults"] is None and result["ecu_faults"] is None
+    # Lockstep has no deadline: the ECU's answers are timed, none counts as an overrun.
+    ecu = result["ecu_timing"]
+    assert ecu["paced"] is False and ecu["overruns"] == 0 and ecu["period_us"] == 2000
+    assert ecu["warm_up"] is None and result["plant_timing"]["warm_up"] is None
+    assert 0 < ecu["lateness_p50_us"] <= ecu["lateness_max_us"]
 
 
 @pytest.mark.slow
@@ -100,6 +105,9 @@ def test_short_realtime_run_tracks_the_speed_and_reports_timing(capsys) -> None:
         assert result["plant_safety"]["safe_entries"] + result["ecu_safety"]["safe_entries"] > 0
     plant, ecu = result["plant_timing"], result["ecu_timing"]
     assert plant["steps"] == 4000 and plant["paced"] is True
+    for timing in (plant, ecu):  # each warmed up before the plant's clock started
+        assert timing["warm_up"].startswith("warm-up done, "), timing["warm_up"]
+        assert " start-up objects frozen; memory " in timing["warm_up"]
     assert 0 <= plant["lateness_p50_us"] <= plant["lateness_p99_us"] <= plant["lateness_max_us"]
     assert 0 <= plant["overruns"] <= plant["steps"]
     # The ECU answered nearly every trigger (UDP on one host loses next to nothing at 500 Hz).
