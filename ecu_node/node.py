@@ -33,6 +33,7 @@ from ecu_node.ecu import Ecu
 from ecu_node.mode_manager import Mode
 from ecu_node.protocol import EcuProtocol
 from ecu_node.safety import EcuGuard, StepClock, StepPhase, resync_mode
+from hevhil.canio.own_frames import another_bench
 from hevhil.console import plural
 from hevhil.errors import ConfigError
 from hevhil.protocol.codec import Decoder
@@ -66,6 +67,7 @@ SAFE_ACTION = "safe state: zero torque, clutch open, PlantDataInvalid set"
 SILENT_ACTION = ("nothing to answer: the plant's own timeout takes it to its safe state; the "
                  "ECU answers in its safe state until the plant's data is valid again")
 LATE_ANSWERS = "the commands went out a control period or more after their trigger"
+LISTEN_CYCLES = 10  # PLANT_Speeds cycles heard out before the first heartbeat
 NO_DEADLINE_NS = 2**62  # a lockstep answer's "period": none is ever late by it
 
 
@@ -104,6 +106,7 @@ class EcuNode:
         self.phase = StepPhase(dbc.step_modulo, dbc.control_steps("PLANT_Heartbeat"),
                                dbc.control_period_ns)
         self.clock = StepClock(self.phase, synchronised=not rejoin, realtime=realtime)
+        self.rejoin = rejoin
         self.realtime = realtime
         self.tx = Transmitter(started, NODE)
         self.rx = Decoder(dbc, NODE, start_ns=self._clock() if realtime else 0)
@@ -164,7 +167,25 @@ class EcuNode:
         seen = codec_first_calls(self.io.dbc, NODE)
         copy.deepcopy(self.guard).step(seen, True, False, 0.0)
 
+    def _listen_before_announcing(self) -> None:
+        """A plant's frames before this ECU's first heartbeat are a run already under way (a
+        new plant waits silently for that heartbeat): another bench, unless --rejoin."""
+        plant_ids = {m.frame_id: m.name for m in self.io.dbc.sent_by("PLANT")}
+        deadline = time.monotonic() + LISTEN_CYCLES * self.io.dbc.cycle_ns(SPEEDS) / 1e9
+        while (remaining := deadline - time.monotonic()) > 0:
+            item = self.io.inbox.get(remaining)
+            if item is None:
+                continue
+            if item[1].arbitration_id in plant_ids:
+                raise another_bench(
+                    f"a {plant_ids[item[1].arbitration_id]} before this ECU "
+                    "announced itself, from a plant already running", self.io.bus_where,
+                    "; or, to take over that run's plant, start the ECU with --rejoin")
+            self.handle(*item)
+
     def _answer(self, n_control: int) -> None:
+        if not self.rejoin:
+            self._listen_before_announcing()
         last_heard = time.monotonic()
         while self.k < n_control - 1:
             if self.k == n_control - 2:  # the next PLANT_Speeds is the last: count from here

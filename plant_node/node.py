@@ -24,6 +24,7 @@ import math
 import time
 from typing import Any
 
+from hevhil.canio.own_frames import another_bench
 from hevhil.protocol.codec import Decoder
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
 from hevhil.runtime import metrics
@@ -171,7 +172,8 @@ class PlantNode:
                        self.guard.safe)
 
     def await_peer(self) -> None:
-        """Wait for the ECU's heartbeat, so step 0 is not sent before anyone listens."""
+        """Wait for the ECU's heartbeat, so step 0 is not sent before anyone listens; an
+        ECU_Command meanwhile is another bench's (an ECU answers only PLANT_Speeds)."""
         probe = self._before_start = Decoder(self.io.dbc, NODE, start_ns=time.monotonic_ns())
         heartbeat_id = self.io.dbc.message("ECU_Heartbeat").frame_id
         deadline = time.monotonic() + self.peer_timeout_s
@@ -181,6 +183,9 @@ class PlantNode:
             if item is None:
                 continue
             arrived, msg = item
+            if msg.arbitration_id == self.command_id:  # we sent no step: it answers another
+                raise another_bench("an ECU_Command before this plant sent its first step, "
+                                    "answering another plant", self.io.bus_where)
             if probe.decode(msg, arrived) is not None and msg.arbitration_id == heartbeat_id:
                 self.identity.check(probe.last.get("ECU_Heartbeat"))
                 return

@@ -7,6 +7,11 @@ bus: a second plant, a second ECU, a bench of another run on the same port. Two 
 bus corrupt each other's runs (their steps, counters and commands interleave), so the node
 says so in one line and stops (`ForeignBench`, a bus error: exit status 2).
 
+Before a node sends anything it can also tell a run already on the bus by its traffic: the
+plant by an ECU_Command answering a plant that is not it, the ECU by a plant's frames before
+it announced itself (`another_bench` words both). The newcomer stops, and sends nothing that
+would disturb the run already there.
+
 A copy is recognised by its bytes: each frame sent is pending until its copy comes back. Two
 nodes sending the very same bytes (the same counter, the same DBC) are still told apart: the
 other's frame takes ours from the pending list, and our own copy then finds none.
@@ -47,8 +52,15 @@ class OwnFrames:
             self.pending.remove(data)
             return
         name = self.ids[msg.arbitration_id]
-        raise ForeignBench(
-            f"another bench is on this bus: a {name} (0x{msg.arbitration_id:03X}) this "
-            f"{self.node.lower()} did not send, from a second {self.node.lower()} on {self.bus}; "
-            "stopping. Give each run a bus of its own: hevhil run without bus flags takes a "
-            "free port, or pass --bus-kwargs port=N")
+        node = self.node.lower()
+        raise another_bench(f"a {name} (0x{msg.arbitration_id:03X}) this {node} did not send, "
+                            f"from a second {node}", self.bus)
+
+
+def another_bench(evidence: str, bus: str, alternative: str = "") -> ForeignBench:
+    """The one-line error of a node that finds another bench on its bus (`evidence`: what it
+    heard), with what to do instead."""
+    return ForeignBench(
+        f"another bench is on this bus: {evidence} on {bus}; stopping. Give each run a bus of "
+        "its own: hevhil run without bus flags takes a free port, or pass --bus-kwargs port=N"
+        f"{alternative}")

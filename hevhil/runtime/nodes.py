@@ -104,6 +104,11 @@ class Started:
     def timing(self) -> LoopTiming:
         return LoopTiming.from_dbc(self.dbc)
 
+    @property
+    def bus_where(self) -> str:
+        """The bus description without its note on filtering: where, for an error line."""
+        return self.bus_description.split(" (")[0]
+
     def close(self, ended: Mapping[str, Any] | None = None) -> None:
         """Close the bus and the log; the log's sidecar gets `ended` (how the run ended)."""
         self.bus.shutdown()

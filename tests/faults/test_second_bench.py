@@ -1,5 +1,6 @@
-"""Another bench on a node's bus (a second plant or ECU: its heartbeat on our own ID) is one
-line and exit status 2, not a run that hangs and fails on frames lost."""
+"""Another bench on a node's bus (a second plant or ECU: its heartbeat on our own ID; before a
+node sends, a run's traffic) is one line and exit status 2, not a run that hangs and fails on
+frames lost."""
 
 from __future__ import annotations
 
@@ -64,7 +65,8 @@ def test_the_reader_drops_our_copies_and_returns_the_rest() -> None:
 
 
 @pytest.mark.slow
-def test_a_second_run_on_the_same_port_stops_the_first_with_one_line_and_status_2() -> None:
+def test_a_second_run_on_the_same_port_stops_with_one_line_and_status_2_and_the_first_goes_on(
+        ) -> None:
     port = free_udp_port()
     first = child("hevhil.cli", "run", "--clock", "lockstep", "--duration", "600",
                   *bus_flags(port), name="first run")
@@ -73,12 +75,15 @@ def test_a_second_run_on_the_same_port_stops_the_first_with_one_line_and_status_
         first.wait_for("plant: t=1 s", timeout_s=WAIT_S)
         second = child("hevhil.cli", "run", "--clock", "lockstep", "--duration", "3",
                        *bus_flags(port), name="second run")
-        assert first.wait(WAIT_S) == EXIT_USAGE
-        said = [line for line in first.lines if "another bench is on this bus" in line]
-        assert said and f"port={port}" in said[0], first.tail()
-        # The second ends too: alone once the first stopped (0), or having met the first (2),
-        # or failed on what the first's plant sent before it stopped (1); it never hangs.
-        assert second.wait(WAIT_S) in (0, 1, EXIT_USAGE), second.tail(40)
+        assert second.wait(WAIT_S) == EXIT_USAGE, second.tail(40)
+        said = [line for line in second.lines if "another bench is on this bus" in line]
+        assert said and f"port={port}" in said[0], second.tail(40)
+        # The newcomer sent nothing that disturbs the run already there: it goes on.
+        progress = len(first.lines)
+        first.wait_until(lambda seen: any("plant: t=" in line for line in seen[progress:]),
+                         WAIT_S, "no progress line after the second run ended")
+        assert first.poll() is None, first.tail()
+        assert not [line for line in first.lines if "another bench" in line], first.tail()
     finally:
         first.kill()
         if second is not None:
