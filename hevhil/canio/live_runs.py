@@ -20,6 +20,7 @@ import os
 import shlex
 import tempfile
 import threading
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -31,6 +32,7 @@ from hevhil.canio import bus as hbus
 
 ENVIRONMENT = "HEVHIL_RUNS_DIR"
 QUIET_S = 2.0
+ANNOUNCE_POLL_S = 0.05
 BUS_DESTS = ("interface", "channel", "bitrate", "bus_kwargs")
 
 log = logging.getLogger(__name__)
@@ -129,11 +131,19 @@ def announced_runs() -> list[dict[str, Any]]:
     return found
 
 
-def follow_announced(args: argparse.Namespace, tool: str) -> None:
-    """No bus asked for and exactly one run announced: take its bus flags into `args`."""
+def follow_announced(args: argparse.Namespace, tool: str, wait_s: float = 0.0) -> None:
+    """No bus asked for and exactly one run announced: take its bus flags into `args`. With
+    `wait_s`, a tool started before the run (an injector armed first) waits that long for
+    one to be announced."""
     if bus_given(args):
         return
     runs = announced_runs()
+    if not runs and wait_s > 0:
+        log.info("no run announced on this host yet; waiting up to %g s for one", wait_s)
+        deadline = time.monotonic() + wait_s
+        while not runs and time.monotonic() < deadline:
+            time.sleep(ANNOUNCE_POLL_S)  # a file appearing: no event to wait on portably
+            runs = announced_runs()
     if len(runs) != 1:
         return
     flags = runs[0]["flags"]

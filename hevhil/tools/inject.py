@@ -27,6 +27,7 @@ import can
 from hevhil.canio import bus as hbus
 from hevhil.canio import live_runs, multicast_scope
 from hevhil.canio.inbox import Inbox
+from hevhil.console import plural
 from hevhil.errors import BusError, ConfigError
 from hevhil.protocol.dbc import Dbc, load_dbc
 from hevhil.runtime.clock import Pacer
@@ -185,14 +186,15 @@ def junk_target(config: dict[str, Any], plan: Plan) -> tuple[str, int, str] | No
 def run_inject(args: argparse.Namespace) -> int:
     dbc = load_dbc(args.dbc)
     plan = load_plan(args.plan, dbc, "bus")
-    live_runs.follow_announced(args, "inject")  # no bus asked for: the one run on this host
+    # no bus asked for: the one run on this host; armed (--wait-for), the run may start later
+    live_runs.follow_announced(args, "inject", args.wait_timeout if args.wait_for else 0.0)
     target = junk_target(hbus.resolve(args), plan)
     # It watches and answers DBC messages only: its own flood of a foreign ID stays in the kernel.
     bus, description = hbus.open_bus(args, [m.frame_id for m in dbc.db.messages])
     inbox = Inbox()
     notifier = can.Notifier(bus, [inbox], timeout=0.05)
-    log.info("bus %s; plan %s: %d steps, %g s", description, plan.path, len(plan.steps),
-             plan.end)
+    log.info("bus %s; plan %s: %s, %g s", description, plan.path,
+             plural(len(plan.steps), "step"), plan.end)
     injector = Injector(plan, dbc, bus, inbox, target)
     try:
         if args.wait_for:

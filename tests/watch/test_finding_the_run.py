@@ -10,6 +10,7 @@ import re
 import shlex
 import threading
 
+import can
 import pytest
 from support.procs import bus_flags, child
 
@@ -19,6 +20,7 @@ from hevhil.canio.bus import free_udp_port
 from hevhil.cli import build_parser
 from hevhil.cli import main as hevhil_main
 from hevhil.harness import runner
+from hevhil.protocol.dbc import load_dbc
 
 WAIT_S = 30.0  # bounds only: the lines come within a few seconds
 
@@ -81,6 +83,35 @@ def test_inject_without_bus_flags_puts_its_plan_on_the_announced_run(runs_dir, t
             assert frame is not None and frame.arbitration_id == 0x123
         finally:
             listener.shutdown()
+
+
+def test_an_armed_inject_started_before_the_run_waits_for_it_then_follows_it(
+        runs_dir, tmp_path) -> None:
+    port = free_udp_port()
+    plan = tmp_path / "flood.yaml"
+    plan.write_text("steps:\n  - {at: 0.0, for: 0.1, action: flood, id: 0x123, rate_hz: 1000}\n")
+    injector = child("hevhil.cli", "inject", "--plan", str(plan), "--wait-for", "PLANT_Speeds",
+                     name="armed inject")
+    try:
+        injector.wait_for("no run announced on this host yet", WAIT_S)
+        with live_runs.announced(bus_args("--bus-kwargs", f"port={port}"), port):
+            injector.wait_for(f"port={port}", WAIT_S)  # it follows the run now announced
+            bus, _ = hbus.open_bus(bus_args("--bus-kwargs", f"port={port}"))
+            try:
+                speeds = load_dbc(None).message("PLANT_Speeds").frame_id
+                injector.wait_until(lambda seen: any("plan " in line for line in seen),
+                                    WAIT_S, "its bus line")
+                bus.send(can.Message(arbitration_id=speeds, data=bytes(8),
+                                     is_extended_id=False))  # the run's first step, to it
+                frame = bus.recv(WAIT_S)
+                while frame is not None and frame.arbitration_id != 0x123:
+                    frame = bus.recv(WAIT_S)
+                assert frame is not None, injector.tail()
+            finally:
+                bus.shutdown()
+        assert injector.wait(WAIT_S) == 0, injector.tail()
+    finally:
+        injector.kill()
 
 
 def test_a_dead_runs_announcement_is_ignored_and_removed(runs_dir, tmp_path) -> None:
