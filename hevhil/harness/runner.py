@@ -224,10 +224,12 @@ def render(result: dict[str, Any]) -> str:
     lines.extend(_events_lines(result))
     lines.extend(_laps_lines(result))
     overran = any((result.get(f"{node}_timing") or {}).get("overruns") for node in ("plant", "ecu"))
+    host_late = went_safe and overran and result.get("clock") == "realtime"
     if went_safe and faulted:
-        lines.append("  (the safe states follow the faults above: the events say which message "
-                     "and when)")
-    elif went_safe and overran and result.get("clock") == "realtime":
+        also = "; with overruns too, some may be this host's timing" if host_late else ""
+        lines.append(f"  (the safe states follow the faults above{also}: the events say which "
+                     "message and when)")
+    elif host_late:
         period_ms = result["ecu_timing"]["period_us"] / 1000  # the ECU's: the control period
         lines.append(f"  (a node missed the other's frames for {TIMEOUT_CYCLES} cycles: this "
                      f"host did not keep the {period_ms:g} ms loop, see the overruns; --clock "

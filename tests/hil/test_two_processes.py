@@ -212,8 +212,13 @@ def test_a_fault_runs_summary_shows_the_rejected_frames_and_blames_the_faults() 
             "junk datagrams 4") in lines
     assert "  ecu rejected: PLANT_Speeds repeated 12" in lines
     text = "\n".join(lines)
-    assert "the safe states follow the faults above" in text
-    assert "this host did not keep" not in text  # not the host's timing: the faults
+    # the faults first; with overruns in a realtime run the host's timing is named beside
+    assert ("the safe states follow the faults above; with overruns too, some may be this "
+            "host's timing") in text
+    assert "this host did not keep" not in text
+    quiet = {**timing, "overruns": 0}
+    text = runner.render({**result, "plant_timing": quiet, "ecu_timing": quiet})
+    assert "(the safe states follow the faults above: the events say which" in text
 
 
 def test_frames_only_missed_are_no_fault_and_a_short_runs_n_a_says_why() -> None:
