@@ -39,6 +39,7 @@ def one_run(seconds: float, warm_up: bool, workdir: Path) -> dict:
         timing = result[f"{node}_timing"]
         row[node] = {key: timing[key] for key in FIELDS}
         row[node]["safe_entries"] = result[f"{node}_safety"]["safe_entries"]
+        row[node]["said"] = timing.get("warm_up")  # what the node says its warm-up did
     return row
 
 

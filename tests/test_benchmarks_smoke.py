@@ -86,3 +86,19 @@ def test_dashboard_section_has_both_conditions_or_says_why_not(bench: dict) -> N
     opened = dashboard["open"]
     assert all(_number(opened[k]) for k in ("dashboard_cpu_pct", "chromium_cpu_pct",
                                             "updates_per_s", "page_kib"))
+
+
+def test_first_second_runs_with_and_without_the_warm_up(tmp_path: Path) -> None:
+    out = tmp_path / "first.json"
+    done = subprocess.run([sys.executable, "-m", "benchmarks.first_second", "--runs", "1",
+                           "--seconds", "1", "--json", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=240, check=False)
+    assert done.returncode == 0, done.stderr[-3000:]
+    result = json.loads(out.read_text(encoding="utf-8"))
+    assert sorted(row["warm_up"] for row in result["rows"]) == [False, True]
+    for row in result["rows"]:
+        assert "error" not in row, row
+        assert _number(row["plant"]["overruns_first_s"]) and _number(row["ecu"]["overruns"])
+        said = "warm-up done" if row["warm_up"] else "warm-up skipped"
+        assert row["plant"]["said"].startswith(said) and row["ecu"]["said"].startswith(said)
+    assert result["with_warm_up"]["runs"] == result["without_warm_up"]["runs"] == 1
