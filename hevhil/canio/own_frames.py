@@ -60,7 +60,8 @@ class OwnFrames:
 def another_bench(evidence: str, bus: str, alternative: str = "") -> ForeignBench:
     """The one-line error of a node that finds another bench on its bus (`evidence`: what it
     heard), with what to do instead."""
-    return ForeignBench(
-        f"another bench is on this bus: {evidence} on {bus}; stopping. Give each run a bus of "
-        "its own: hevhil run without bus flags takes a free port, or pass --bus-kwargs port=N"
-        f"{alternative}")
+    own_bus = ("hevhil run without bus flags takes a free port, or pass --bus-kwargs port=N"
+               if bus.startswith("udp_multicast") else
+               "a CAN channel each (-c/--channel, e.g. a second vcan)")
+    return ForeignBench(f"another bench is on this bus: {evidence} on {bus}; stopping. Give "
+                        f"each run a bus of its own: {own_bus}{alternative}")

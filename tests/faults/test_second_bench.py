@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import can
 import pytest
+from support import second_bench
 from support.procs import bus_flags, child
 
 from hevhil.canio.bus import free_udp_port
@@ -88,3 +89,31 @@ def test_a_second_run_on_the_same_port_stops_with_one_line_and_status_2_and_the_
         first.kill()
         if second is not None:
             second.kill()
+
+
+@pytest.fixture
+def virtual_bus(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch):
+    """A python-can virtual channel of the test's own (no echo of a node's own frames, as on
+    SocketCAN), its argv for a node, and a second bus on it for the other bench. No warm-up:
+    it would freeze and lock this test process's memory."""
+    monkeypatch.setenv("HEVHIL_WARM_UP", "0")
+    channel = f"second-bench-{request.node.name}"
+    other = can.Bus(interface="virtual", channel=channel)
+    yield ["-i", "virtual", "-c", channel], other
+    other.shutdown()
+
+
+def test_a_plant_hearing_a_command_before_its_first_step_stops_sending_nothing(
+        virtual_bus) -> None:
+    said = second_bench.plant_refuses_a_command_before_its_first_step(*virtual_bus)
+    assert said.startswith("another bench is on this bus: an ECU_Command before this plant "
+                           "sent its first step, answering another plant on virtual ")
+    assert said.endswith("a CAN channel each (-c/--channel, e.g. a second vcan)")
+
+
+def test_an_ecu_hearing_a_plant_before_its_first_heartbeat_stops_sending_nothing(
+        virtual_bus) -> None:
+    said = second_bench.ecu_refuses_plant_frames_before_its_first_heartbeat(*virtual_bus)
+    assert said.startswith("another bench is on this bus: a PLANT_Speeds before this ECU "
+                           "announced itself, from a plant already running on virtual ")
+    assert said.endswith("; or, to take over that run's plant, start the ECU with --rejoin")
