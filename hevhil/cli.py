@@ -53,7 +53,7 @@ TOOLS = (
 # `.mf4` logs check their own, as early.)
 NEEDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "report": ("plot", ("matplotlib",)),
-    "sweep": ("sweep", ("distributed", "pandas", "matplotlib")),
+    "sweep": ("sweep", ("distributed", "pandas", "matplotlib", "pyarrow")),
 }
 
 

@@ -19,7 +19,13 @@ pd = pytest.importorskip("pandas")
 
 from hevhil.cli import main  # noqa: E402
 from hevhil.harness.supervisor import Child, module_argv  # noqa: E402
-from hevhil.tools.sweep import open_client, run_on, run_serial  # noqa: E402
+from hevhil.tools.sweep import (  # noqa: E402
+    batch_size,
+    batches,
+    open_client,
+    run_on,
+    run_serial,
+)
 from hevhil.tools.sweep.plan import Plan, Task, load_plan  # noqa: E402
 
 SMOKE = Path(__file__).resolve().parents[2] / "sweeps" / "smoke.yaml"
@@ -65,7 +71,7 @@ def test_local_cluster_of_two_workers_matches_serial(plan: Plan, serial: list[di
     with open_client(None, 2) as client:
         assert len(client.scheduler_info()["workers"]) == 2
         run = run_on(client, plan, tasks=[*plan.tasks(), broken])
-    assert run.failed == 1
+    assert run.failed == 1 and run.batch == 2  # 9 tasks on 2 workers: batches of 2
     *rows, failed = run.rows
     assert same(results(rows), results(serial))
     assert failed["point"] == broken.index and failed["error"] == (
@@ -114,6 +120,21 @@ def test_command_on_a_separately_started_scheduler(scheduler: str, tmp_path: Pat
     for row in rows:   # an empty error cell reads back as NaN
         row["error"] = "" if pd.isna(row["error"]) else row["error"]
     assert same(results(rows), results(serial))
+    parquet = pd.read_parquet(out / "results.parquet").to_dict("records")  # the same table
+    assert same(results(parquet), results(serial))
     for figure in ("heatmaps.png", "comfort_share.png"):
         assert (out / figure).read_bytes()[:8] == PNG_MAGIC
     assert "points_per_s" in (out / "throughput.json").read_text()
+
+
+def test_batches_of_points_give_the_serial_rows(plan: Plan, serial: list[dict]) -> None:
+    with open_client(None, 2) as client:
+        run = run_on(client, plan, batch=3)  # 8 points: batches of 3, 3 and 2
+    assert run.batch == 3 and run.failed == 0
+    assert same(results(run.rows), results(serial))
+
+
+def test_the_batch_size_keeps_about_four_tasks_a_worker() -> None:
+    assert [batch_size(n, 2) for n in (1, 8, 9, 10_000)] == [1, 1, 2, 1250]
+    groups = batches(list(range(10)), 4)  # type: ignore[arg-type]
+    assert groups == [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9]]

@@ -7,7 +7,7 @@ import math
 import pandas as pd
 import pytest
 
-from hevhil.tools.sweep.report import BINS, MAX_LEVELS, cell_table
+from hevhil.tools.sweep.report import BINS, MAX_LEVELS, cell_counts, cell_table
 
 
 def test_each_cell_holds_the_worst_of_its_points_and_the_axes_ascend() -> None:
@@ -24,6 +24,13 @@ def test_a_cell_without_a_point_is_empty_not_dropped() -> None:
     frame = pd.DataFrame({"x": [0, 1, 1], "y": [0, 0, 1], "m": [1.0, 2.0, 3.0]})
     table = cell_table(frame, "x", "y", "m")
     assert table.shape == (2, 2) and math.isnan(table.loc[1, 0])
+
+
+def test_an_empty_cell_is_told_from_a_failed_one_by_its_count() -> None:
+    frame = pd.DataFrame({"x": [0, 1, 1], "y": [0, 0, 1], "m": [1.0, math.nan, 3.0]})
+    counts = cell_counts(frame, "x", "y")
+    assert counts.loc[1, 0] == 0  # no point: drawn blank
+    assert counts.loc[0, 1] == 1 and math.isnan(cell_table(frame, "x", "y", "m").loc[0, 1])
 
 
 def test_random_draws_are_binned_into_a_few_levels() -> None:

@@ -3,7 +3,9 @@
 Without --scheduler a LocalCluster of worker processes (one thread each: a run is
 pure Python and holds the GIL) starts on this machine; with --scheduler the same
 tasks go to an existing cluster whose workers have hevhil installed. The shared
-configuration is scattered once; each task carries only its point. Results come
+configuration is scattered once; each task carries a batch of points (`--batch`, by
+default about four tasks per worker), so a sweep of thousands of short points is not a
+sweep of thousands of scheduler round trips. Results come
 back as they finish (`as_completed`), are sorted by point and case, and go to
 sweep_report for the table and the figures.
 """
@@ -13,6 +15,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
+import math
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -23,7 +26,9 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from hevhil.tools.sweep.plan import Plan, Task, load_plan
-from hevhil.tools.sweep.run import failed_columns, input_columns, run_task
+from hevhil.tools.sweep.run import failed_columns, input_columns, run_batch, run_task
+
+BATCHES_PER_WORKER = 4
 
 
 @dataclass(frozen=True)
@@ -31,6 +36,7 @@ class SweepRun:
     rows: list[dict]
     wall_s: float
     where: str            # the scheduler address the tasks ran on
+    batch: int = 1        # points per worker task
 
     @property
     def failed(self) -> int:
@@ -40,7 +46,7 @@ class SweepRun:
         """Points per wall second and scenario-seconds simulated per wall second."""
         simulated = sum(row["scenario_s"] for row in self.rows)
         cpu = sum(row["cpu_s"] for row in self.rows)
-        return {"runs": len(self.rows), "wall_s": self.wall_s,
+        return {"runs": len(self.rows), "wall_s": self.wall_s, "batch": self.batch,
                 "points_per_s": len(self.rows) / self.wall_s,
                 "scenario_s_per_wall_s": simulated / self.wall_s,
                 # per CPU-second of the workers: what a core does, whatever the neighbours do
@@ -70,34 +76,48 @@ def open_client(scheduler: str | None, workers: int | None) -> Iterator:
         yield client
 
 
+def batch_size(n_tasks: int, n_workers: int) -> int:
+    """Points per worker task: about BATCHES_PER_WORKER tasks a worker, so the work stays
+    balanced and the progress bar moves, while the scheduler sees few tasks."""
+    return max(1, math.ceil(n_tasks / (max(1, n_workers) * BATCHES_PER_WORKER)))
+
+
+def batches(tasks: Sequence[Task], size: int) -> list[list[Task]]:
+    return [list(tasks[i:i + size]) for i in range(0, len(tasks), size)]
+
+
 def run_on(client, plan: Plan, on_done: Callable[[dict], None] = lambda row: None,
-           tasks: Sequence[Task] | None = None) -> SweepRun:
-    """Submit every task (default: the plan's) to `client`; gather rows as they finish."""
+           tasks: Sequence[Task] | None = None, batch: int | None = None) -> SweepRun:
+    """Submit every task (default: the plan's) to `client` in batches of `batch` points
+    (default: `batch_size`); gather rows as the batches finish."""
     from distributed import as_completed
 
     tasks = plan.tasks() if tasks is None else list(tasks)
     started = time.perf_counter()
+    size = batch or batch_size(len(tasks), len(client.scheduler_info()["workers"]))
+    groups = batches(tasks, size)
     config = client.scatter(plan.config, broadcast=True)
-    futures = client.map(run_task, tasks, config=config, pure=False, retries=0)
-    task_of = {future.key: task for future, task in zip(futures, tasks, strict=True)}
+    futures = client.map(run_batch, groups, config=config, pure=False, retries=0)
+    group_of = {future.key: group for future, group in zip(futures, groups, strict=True)}
     rows = []
     for future in as_completed(futures):
-        row = _row(future, task_of[future.key])
-        rows.append(row)
-        on_done(row)
+        for row in _rows(future, group_of[future.key]):
+            rows.append(row)
+            on_done(row)
         future.release()
     return SweepRun(sorted(rows, key=_order), time.perf_counter() - started,
-                    client.scheduler.address)
+                    client.scheduler.address, size)
 
 
-def _row(future, task: Task) -> dict:
-    """The task's own row, or one naming what went wrong outside it (a lost worker)."""
+def _rows(future, group: list[Task]) -> list[dict]:
+    """The batch's own rows, or one per point naming what went wrong outside them (a lost
+    worker: its whole batch)."""
     try:
         return future.result()
     except Exception as exc:  # noqa: BLE001 - a worker died or the task did not unpickle
-        return {**input_columns(task), **failed_columns(),
-                "error": f"{type(exc).__name__}: {exc}".splitlines()[0], "wall_s": 0.0,
-                "cpu_s": 0.0}
+        error = f"{type(exc).__name__}: {exc}".splitlines()[0]
+        return [{**input_columns(task), **failed_columns(), "error": error, "wall_s": 0.0,
+                 "cpu_s": 0.0} for task in group]
 
 
 def _order(row: dict) -> tuple[int, str]:
@@ -105,7 +125,7 @@ def _order(row: dict) -> tuple[int, str]:
 
 
 def run_with_progress(plan: Plan, scheduler: str | None, workers: int | None,
-                      console: Console) -> SweepRun:
+                      console: Console, batch: int | None = None) -> SweepRun:
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                TextColumn("failed {task.fields[failed]}"), TimeRemainingColumn())
     n = len(plan.cases) * len(plan.points)
@@ -122,7 +142,7 @@ def run_with_progress(plan: Plan, scheduler: str | None, workers: int | None,
             failed += bool(row["error"])
             progress.update(bar, advance=1, failed=failed)
 
-        return run_on(client, plan, tick)
+        return run_on(client, plan, tick, batch=batch)
 
 
 def run_sweep(args: argparse.Namespace) -> int:
@@ -131,13 +151,14 @@ def run_sweep(args: argparse.Namespace) -> int:
     console = Console()
     plan = load_plan(args.plan)
     out = Path(args.out) if args.out else Path(f"sweep-{plan.source.stem}")
-    run = run_with_progress(plan, args.scheduler, args.workers, console)
+    run = run_with_progress(plan, args.scheduler, args.workers, console, args.batch)
     written = write_outputs(plan, run.rows, run.throughput(), out)
     console.print(summary_table(plan, run.rows))
     rate = run.throughput()
     console.print(f"{rate['runs']} runs in {rate['wall_s']:.1f} s: {rate['points_per_s']:.3f} "
                   f"points/s, {rate['scenario_s_per_wall_s']:.2f} scenario-s per wall-s "
-                  f"({rate['scenario_s_per_cpu_s']:.2f} per worker CPU-s)"
+                  f"({rate['scenario_s_per_cpu_s']:.2f} per worker CPU-s; "
+                  f"{run.batch} points a task)"
                   f"{f', {run.failed} failed' if run.failed else ''}")
     for path in written:
         console.print(f"wrote {path}")
@@ -158,4 +179,6 @@ def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=_positive, metavar="N",
                    help="worker processes of the local cluster (default: one per core)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: ./sweep-<plan name>)")
+    p.add_argument("--batch", type=_positive, metavar="N",
+                   help="points per worker task (default: about 4 tasks per worker)")
 

@@ -36,12 +36,15 @@ def to_frame(plan: Plan, rows: Sequence[dict]) -> pd.DataFrame:
 
 
 def write_outputs(plan: Plan, rows: Sequence[dict], throughput: dict, out: Path) -> list[Path]:
-    """results.csv, heatmaps.png, comfort_share.png and throughput.json in `out`."""
+    """results.csv and results.parquet (the same table: Parquet keeps the types and reads
+    back fast for sweeps of thousands of rows), heatmaps.png, comfort_share.png and
+    throughput.json in `out`."""
     out.mkdir(parents=True, exist_ok=True)
     frame = to_frame(plan, rows)
-    paths = [out / "results.csv", out / "throughput.json"]
+    paths = [out / "results.csv", out / "results.parquet", out / "throughput.json"]
     frame.to_csv(paths[0], index=False)
-    paths[1].write_text(json.dumps(throughput, indent=2) + "\n", encoding="utf-8")
+    frame.to_parquet(paths[1], index=False)
+    paths[2].write_text(json.dumps(throughput, indent=2) + "\n", encoding="utf-8")
     if len(plan.main_axes) == 2:
         paths.append(heatmaps(plan, frame, out / "heatmaps.png"))
     paths.append(comfort_share(plan, frame, out / "comfort_share.png"))
@@ -58,8 +61,17 @@ def levels(values: pd.Series) -> pd.Series:
 
 def cell_table(frame: pd.DataFrame, x: str, y: str, metric: str) -> pd.DataFrame:
     """The worst `metric` per (y, x) cell; rows y ascending, columns x ascending."""
+    return _pivot(frame, x, y, metric, "max")
+
+
+def cell_counts(frame: pd.DataFrame, x: str, y: str) -> pd.DataFrame:
+    """How many points fall in each (y, x) cell (random draws can leave a cell empty)."""
+    return _pivot(frame.assign(_n=1), x, y, "_n", "sum").fillna(0)
+
+
+def _pivot(frame: pd.DataFrame, x: str, y: str, values: str, how: str) -> pd.DataFrame:
     cells = frame.assign(_x=levels(frame[x]), _y=levels(frame[y]))
-    return cells.pivot_table(index="_y", columns="_x", values=metric, aggfunc="max",
+    return cells.pivot_table(index="_y", columns="_x", values=values, aggfunc=how,
                              dropna=False).sort_index().sort_index(axis=1)
 
 
@@ -74,31 +86,36 @@ def heatmaps(plan: Plan, frame: pd.DataFrame, path: Path) -> Path:
     for r, (metric, label) in enumerate(HEATMAP_METRICS):
         tables = {case: cell_table(frame[frame["case"] == case], x, y, metric)
                   for case in plan.cases}
+        counts = {case: cell_counts(frame[frame["case"] == case], x, y)
+                  .reindex_like(tables[case]).fillna(0) for case in plan.cases}
         finite = np.concatenate([t.to_numpy().ravel() for t in tables.values()])
         finite = finite[np.isfinite(finite)]
         vmin, vmax = (finite.min(), finite.max()) if finite.size else (0.0, 1.0)
         image = None
         for c, case in enumerate(plan.cases):
-            image = _draw_cells(axes[r, c], tables[case], vmin, vmax, metric == "max_jerk")
+            image = _draw_cells(axes[r, c], tables[case], counts[case], vmin, vmax,
+                                metric == "max_jerk")
             axes[r, c].set(title=f"case {case}: {label}", xlabel=x, ylabel=y)
         assert image is not None  # a plan has at least one case
         fig.colorbar(image, ax=list(axes[r]), label=label)
-    fig.suptitle(f"{plan.source.name}: worst value per cell "
-                 f"(hatched: a point failed; white ring: above {COMFORT_LIMITS['germany']:g} "
-                 "m/s$^3$)")
+    fig.suptitle(f"{plan.source.name}: worst value per cell\n"
+                 f"(hatched: a point failed; blank: no point; white ring: above "
+                 f"{COMFORT_LIMITS['germany']:g} m/s$^3$)")
     fig.savefig(path, dpi=110)
     return path
 
 
-def _draw_cells(ax, table: pd.DataFrame, vmin: float, vmax: float, mark_comfort: bool):
-    values = table.to_numpy(dtype=float)
+def _draw_cells(ax, table: pd.DataFrame, counts: pd.DataFrame, vmin: float, vmax: float,
+                mark_comfort: bool):
+    values, points = table.to_numpy(dtype=float), counts.to_numpy(dtype=float)
     image = ax.imshow(values, origin="lower", aspect="auto", cmap="viridis",
                       vmin=vmin, vmax=vmax)
     ax.set_xticks(range(values.shape[1]), [f"{v:g}" for v in table.columns])
     ax.set_yticks(range(values.shape[0]), [f"{v:g}" for v in table.index])
     for (i, j), value in np.ndenumerate(values):
         if not math.isfinite(value):
-            ax.add_patch(_failed_patch(i, j))
+            if points[i, j]:  # points there, none with a result: failed; else just empty
+                ax.add_patch(_failed_patch(i, j))
             continue
         light = value < vmin + 0.5 * (vmax - vmin)
         ax.text(j, i, f"{value:.3g}", ha="center", va="center", fontsize=8,

@@ -36,6 +36,12 @@ def run_task(task: Task, config: Config) -> dict:
     return row
 
 
+def run_batch(tasks: list[Task], config: Config) -> list[dict]:
+    """Several points in one worker task, so the scheduler's cost per task is paid once per
+    batch, not once per point (a point is a few seconds now, much less once compiled)."""
+    return [run_task(task, config) for task in tasks]
+
+
 def input_columns(task: Task) -> dict:
     return {"point": task.index, "case": task.case, **task.values}
 
