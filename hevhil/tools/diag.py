@@ -42,6 +42,7 @@ from hevhil.protocol.uds.security import LEVEL, add_secret_argument, key_for, re
 from hevhil.runtime.node_cli import seconds
 
 EXIT_REFUSED = 1
+ANSWER_S = 2.0  # the default bound on each answer: P2 is 50 ms, a busy host stalls longer
 _QUIET_LOGGERS = ("UdsClient", "Connection", "isotp")  # udsoncan logs what we print ourselves
 
 
@@ -77,8 +78,8 @@ def _options(parser: argparse.ArgumentParser, given_only: bool = False) -> None:
     add_bus_arguments(parser)
     parser.add_argument("--dbc", metavar="FILE", help="the ECU's DBC (default: the shipped one)")
     parser.add_argument("--timeout", type=seconds, metavar="S",
-                        default=argparse.SUPPRESS if given_only else 2.0,
-                        help="wait this long for each answer (default: 2.0)")
+                        default=argparse.SUPPRESS if given_only else ANSWER_S,
+                        help=f"wait this long for each answer (default: {ANSWER_S})")
     parser.add_argument("--json", action="store_true", help="print the answers as JSON")
     add_secret_argument(parser)
 
@@ -128,7 +129,10 @@ def _codecs(udsoncan: Any, catalog: Catalog) -> dict[int, Any]:
 
 
 @contextmanager
-def _client(args: argparse.Namespace, catalog: Catalog) -> Iterator[Any]:
+def open_client(args: argparse.Namespace, catalog: Catalog, announce: bool = True
+                ) -> Iterator[Any]:
+    """udsoncan's client on a bus of its own, from `args`' bus flags, --timeout (each answer)
+    and --uds-secret-file; `announce`: say the bus on stderr (the dashboard asks quietly)."""
     import can
     udsoncan, isotp = _import_client()
     secret = resolve_secret(args.uds_secret_file)
@@ -144,7 +148,8 @@ def _client(args: argparse.Namespace, catalog: Catalog) -> Iterator[Any]:
     live_runs.follow_announced(args, "diag")
     bus, description = open_bus(args, receive_ids=[RESPONSE_ID])
     args.bus_description = description  # for the line that says why no answer came
-    print(f"hevhil diag: {description}", file=sys.stderr)
+    if announce:
+        print(f"hevhil diag: {description}", file=sys.stderr)
     notifier = can.Notifier(bus, [], timeout=0.1)  # stop() waits for one recv
     address = isotp.Address(isotp.AddressingMode.Normal_11bits, txid=PHYSICAL_REQUEST_ID,
                             rxid=RESPONSE_ID)
@@ -171,24 +176,34 @@ def _read(client: Any, catalog: Catalog, args: argparse.Namespace) -> Result:
     return rows, [f"{row['did']} {row['name']}: {row['text']}" for row in rows]
 
 
-def _writable(catalog: Catalog, args: argparse.Namespace) -> Did:
-    """The DID of `write`, checked before the bus opens."""
-    did = catalog.parse(args.did)
+def writable_did(catalog: Catalog, text: str, value: float) -> Did:
+    """The DID named `text` if it is writable and `value` fits its coding, else ConfigError
+    (checked before the bus opens; the limits are the ECU's to enforce, with an NRC)."""
+    did = catalog.parse(text)
     if not did.writable:
         names = ", ".join(d.label for d in catalog.writable)
         raise ConfigError(f"DID {did.label} is not writable (writable: {names})")
     try:
-        did.encode(args.value)
+        did.encode(value)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     return did
 
 
-def _write(client: Any, catalog: Catalog, args: argparse.Namespace) -> Result:
-    did = _writable(catalog, args)
+def _writable(catalog: Catalog, args: argparse.Namespace) -> Did:
+    return writable_did(catalog, args.did, args.value)
+
+
+def calibrate(client: Any, did: Did, value: float) -> None:
+    """A calibration write as the ECU asks for it: extended session, SecurityAccess, 0x2E."""
     client.change_session(Session.EXTENDED)
     client.unlock_security_access(LEVEL)
-    client.write_data_by_identifier(did.number, args.value)
+    client.write_data_by_identifier(did.number, value)
+
+
+def _write(client: Any, catalog: Catalog, args: argparse.Namespace) -> Result:
+    did = _writable(catalog, args)
+    calibrate(client, did, args.value)
     line = (f"{did.label} <- {did.text(args.value)}: accepted, in effect from the ECU's next "
             "control step")
     return {"did": f"{did.number:04X}", "name": did.name, "value": args.value}, [line]
@@ -273,7 +288,7 @@ def run_diag(args: argparse.Namespace) -> int:
     if args.action == "write":
         _writable(catalog, args)
     try:
-        with _client(args, catalog) as client:
+        with open_client(args, catalog) as client:
             result, lines = ACTIONS[args.action](client, catalog, args)
     except uds_errors.NegativeResponseException as exc:
         code = exc.response.code

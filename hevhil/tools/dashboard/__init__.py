@@ -1,10 +1,11 @@
 """`hevhil dashboard [bus flags] [--host H] [--port P] [--dbc FILE] [--control]`: the bench's
 ControlDesk in a browser: live plots, per-message health and every signal, from the bus.
 
-A listen-only process of its own (it never sends a frame), so it cannot slow the nodes but by
-the CPU it takes, which the benchmarks measure. Safe by default: bound to 127.0.0.1, and
-read-only; another host only when asked (with a warning), runs only with --control and the
-token it prints. This module only parses and checks: the web parts (Starlette, uvicorn) are
+A listen-only process of its own (it sends no frame but the calibration panel's UDS requests,
+when a user asks for one), so it cannot slow the nodes but by the CPU it takes, which the
+benchmarks measure. Safe by default: bound to 127.0.0.1, and read-only; another host only when
+asked (with a warning), runs and calibration writes only with --control and the token it
+prints (the writes also need the ECU's SecurityAccess secret, --uds-secret-file). This module only parses and checks: the web parts (Starlette, uvicorn) are
 the `dashboard` extra and are imported once they are known to be installed.
 """
 
@@ -25,6 +26,7 @@ from hevhil.canio import live_runs
 from hevhil.config import load_config
 from hevhil.errors import ConfigError, HevhilError
 from hevhil.protocol.dbc import load_dbc
+from hevhil.protocol.uds.security import add_secret_argument
 
 EXTRA_MODULES = ("starlette", "uvicorn", "websockets")
 DEFAULT_PORT = 8050
@@ -47,6 +49,7 @@ def add_dashboard_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--faults", type=Path, metavar="DIR",
                         help=f"--control: folder of fault plans offered (default: {FAULTS_FOLDER}"
                              ", where there is one)")
+    add_secret_argument(parser)  # --control: the calibration panel's SecurityAccess, as diag's
 
 
 def missing_extra() -> str | None:
@@ -81,6 +84,7 @@ def run_dashboard(args: argparse.Namespace) -> int:
     dbc = load_dbc(args.dbc)
     config = load_config(args.config)
     from hevhil.tools.dashboard import server  # the extra is installed: now import it
+    from hevhil.tools.dashboard.calibration import CalibrationPanel
     from hevhil.tools.dashboard.control import RunControl, bus_flags, bus_plans, new_token
     from hevhil.tools.dashboard.live import LiveState
 
@@ -97,7 +101,9 @@ def run_dashboard(args: argparse.Namespace) -> int:
     lock = threading.Lock()
     dash = server.Dashboard(state, lock)
     if args.control:
-        dash.control = RunControl(flags, bus_plans(args.faults or FAULTS_FOLDER, dbc), dbc.path)
+        dash.control = RunControl(flags, bus_plans(args.faults or FAULTS_FOLDER, dbc), dbc.path,
+                                  args.uds_secret_file)
+        dash.calibration = CalibrationPanel(args, dbc)
         dash.token = new_token()
     # the page and the console say why the bus is silent (live.silence_reason), with the run
     # announced on another bus, if one is
@@ -113,6 +119,9 @@ def run_dashboard(args: argparse.Namespace) -> int:
     if dash.control is not None:
         print(f"hevhil dashboard: serving {url}?token={dash.token} (--control: runs start and "
               "stop from the page; requests without this token are refused)",
+              file=sys.stderr, flush=True)
+        assert dash.calibration is not None
+        print(f"hevhil dashboard: calibration panel: {dash.calibration.secret.describe()}",
               file=sys.stderr, flush=True)
     else:
         print(f"hevhil dashboard: serving {url} (read-only)", file=sys.stderr, flush=True)

@@ -7,7 +7,9 @@ armed on the first PLANT_Speeds. Only plans a third node can play are offered (a
 the nodes' in-line hook, which `hevhil run` does not take).
 
 The token is a fresh `secrets.token_urlsafe` per start, as Jupyter's: a request carries it as
-`Authorization: token T` or `?token=T`. Missing: 401; wrong: 403. Compared in constant time.
+`Authorization: token T` or `?token=T`. Missing: 401; wrong: 403. Compared in constant time. A run
+started here is given the dashboard's --uds-secret-file, so the calibration panel
+(`calibration`) unlocks its ECU.
 """
 
 from __future__ import annotations
@@ -76,8 +78,12 @@ def bus_plans(folder: Path, dbc: Dbc) -> dict[str, Path]:
 class RunControl:
     """At most one run at a time: `start`, `stop`, `status` (with its output's last lines)."""
 
-    def __init__(self, flags: list[str], plans: dict[str, Path], dbc_path: Path) -> None:
+    def __init__(self, flags: list[str], plans: dict[str, Path], dbc_path: Path,
+                 secret_file: Path | None = None) -> None:
         self.flags, self.plans, self.dbc_path = flags, plans, dbc_path
+        # the runs' ECU gets the dashboard's secret, so the calibration panel can unlock it
+        self.secret_flags = (["--uds-secret-file", str(Path(secret_file).resolve())]
+                             if secret_file is not None else [])
         self.cases = load_dbc(dbc_path).cases
         self.procs: list[Child] = []
         self.output: deque[str] = deque(maxlen=OUTPUT_LINES)
@@ -102,7 +108,8 @@ class RunControl:
             if self.running():
                 raise ValueError("a run is already playing: stop it first")
             self.procs, self.output = [], deque(maxlen=OUTPUT_LINES)
-            run = [*self.flags, "--case", case, "--clock", clock, "--dbc", str(self.dbc_path)]
+            run = [*self.flags, "--case", case, "--clock", clock, "--dbc", str(self.dbc_path),
+                   *self.secret_flags]
             if duration is not None:
                 run += ["--duration", f"{duration:g}"]
             self._spawn(["run", *run])

@@ -5,7 +5,9 @@
 - `/ws` pushes, UPDATE_HZ times a second, the view and the plotted rows this client has not
   seen yet; each client has its own loop, so a slow browser slows only itself.
 - `/api/view` is the same view as JSON (for scripts and curl).
-- With `--control`, `/api/control` (status), `/api/run` and `/api/stop` (POST) need the token.
+- With `--control`, `/api/control` (status), `/api/run` and `/api/stop` (POST) need the token,
+  as do `/api/calibration` (the ECU's calibratable parameters, read over UDS) and
+  `/api/calibrate` (POST {"name", "value"}: written over UDS, then read back).
 
 Starlette + websockets + uPlot was chosen over a Bokeh server by measurement (README,
 "Dashboard in the browser"): it kept up with 20 updates a second where Bokeh fell behind, for
@@ -17,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import math
 import signal
 import socket
 import sys
@@ -37,6 +40,8 @@ from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from hevhil.canio.inbox import count_error
+from hevhil.errors import HevhilError
+from hevhil.tools.dashboard.calibration import CalibrationPanel
 from hevhil.tools.dashboard.control import RunControl, token_status
 from hevhil.tools.dashboard.live import LiveState
 from hevhil.tools.dashboard.timeline import COLUMNS, HISTORY_S
@@ -71,6 +76,7 @@ class Dashboard:
     state: LiveState
     lock: threading.Lock
     control: RunControl | None = None
+    calibration: CalibrationPanel | None = None  # with --control
     token: str = ""
 
     def page_config(self) -> dict:
@@ -92,6 +98,17 @@ class Dashboard:
             return None
         return JSONResponse({"error": "token required" if status == 401 else "wrong token"},
                             status)
+
+
+def calibration_value(given: object) -> float:
+    """The number a calibration request carries (the page sends the field's text)."""
+    try:
+        value = float(given)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"value: expected a number, got {given!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"value: expected a finite number, got {given!r}")
+    return value
 
 
 def build_app(dash: Dashboard, bus_line: str) -> Starlette:
@@ -128,6 +145,25 @@ def build_app(dash: Dashboard, bus_line: str) -> Starlette:
         assert dash.control is not None
         await asyncio.to_thread(dash.control.stop)
         return JSONResponse(dash.control.status())
+
+    async def read_calibration(request: Request) -> Response:
+        if (refused := dash.refused(request)) is not None:
+            return refused
+        assert dash.calibration is not None
+        return JSONResponse(await asyncio.to_thread(dash.calibration.read))
+
+    async def write_calibration(request: Request) -> Response:
+        if (refused := dash.refused(request)) is not None:
+            return refused
+        assert dash.calibration is not None
+        try:
+            body = await request.json()
+            name, value = str(body.get("name", "")), calibration_value(body.get("value"))
+            answer = await asyncio.to_thread(dash.calibration.write, name, value)
+        except (ValueError, AttributeError, HevhilError) as exc:
+            return JSONResponse({"error": f"calibrate: {exc}"}, 400)
+        # the ECU refused or did not answer: the dashboard's upstream failed
+        return JSONResponse(answer, 502 if answer["error"] else 200)
 
     async def stream(ws: WebSocket) -> None:
         await ws.accept()
@@ -173,6 +209,8 @@ def build_app(dash: Dashboard, bus_line: str) -> Starlette:
               Route("/api/control", control_status), Route("/api/run", start_run,
                                                            methods=["POST"]),
               Route("/api/stop", stop_run, methods=["POST"]),
+              Route("/api/calibration", read_calibration),
+              Route("/api/calibrate", write_calibration, methods=["POST"]),
               WebSocketRoute("/ws", stream), Mount("/static", StaticFiles(directory=STATIC))]
     return Starlette(routes=routes, lifespan=lifespan)
 

@@ -211,21 +211,23 @@ function show(view) {
 // ---- control (--control only) ----------------------------------------------------------
 const token = () => new URLSearchParams(location.search).get("token") || $("token").value;
 
-async function api(path, body) {
-  let response, answer;
+async function request(path, body) {  // [HTTP status (0: no answer), the JSON answer]
   try {
-    response = await fetch(path, {
+    const response = await fetch(path, {
       method: body ? "POST" : "GET", headers: { Authorization: `token ${token()}`,
         "Content-Type": "application/json" }, body: body ? JSON.stringify(body) : undefined });
-    answer = await response.json();
+    return [response.status, await response.json()];
   } catch (error) {
-    $("run-state").textContent = `the dashboard did not answer (${error.message})`;
-    return {};
+    return [0, { error: `the dashboard did not answer (${error.message})` }];
   }
-  $("run-state").textContent = response.ok ? (answer.running ? "running" : "not running")
-    : `${response.status}: ${answer.error}`;
-  if (response.ok) $("run-output").textContent = answer.output.join("\n");
-  return answer;
+}
+
+async function api(path, body) {
+  const [status, answer] = await request(path, body);
+  $("run-state").textContent = status === 200 ? (answer.running ? "running" : "not running")
+    : (status ? `${status}: ${answer.error}` : answer.error);
+  if (status === 200) $("run-output").textContent = answer.output.join("\n");
+  return status === 200 ? answer : {};
 }
 
 async function setUpControl() {
@@ -243,6 +245,54 @@ async function setUpControl() {
   setInterval(() => api("/api/control"), 1000);
 }
 
+// ---- calibration (--control only): the ECU's parameters, read and written over UDS -------
+const calRow = (name) => document.querySelector(`#cal tr[data-cal="${name}"]`);
+
+function buildCalibration(parameters) {
+  $("cal").tBodies[0].innerHTML = parameters.map((p) => `<tr data-cal="${p.name}">
+    <td>${p.did}</td><td>${p.name}</td><td class="cal-value">-</td>
+    <td>${p.min} to ${p.max} ${p.unit}</td>
+    <td><input type="number" min="${p.min}" max="${p.max}" step="${p.step}"> ${p.unit}</td>
+    <td><button>write</button></td><td class="cal-answer"></td></tr>`).join("");
+  for (const p of parameters) {
+    calRow(p.name).querySelector("button").onclick = () => writeCalibration(p);
+  }
+}
+
+async function readCalibration() {
+  $("cal-state").textContent = "reading…";
+  const [status, answer] = await request("/api/calibration");
+  if (status !== 200) {
+    $("cal-state").textContent = status ? `${status}: ${answer.error}` : answer.error;
+    return;
+  }
+  if (!$("cal").tBodies[0].rows.length) buildCalibration(answer.parameters);
+  for (const p of answer.parameters) {
+    calRow(p.name).querySelector(".cal-value").textContent = p.text ?? "-";
+  }
+  $("cal-state").textContent = answer.error || `read at ${new Date().toLocaleTimeString()}`;
+}
+
+async function writeCalibration(p) {
+  const row = calRow(p.name), said = row.querySelector(".cal-answer");
+  said.textContent = "writing…";
+  said.className = "";
+  const [status, answer] = await request("/api/calibrate",
+    { name: p.name, value: row.querySelector("input").value });
+  if (answer.text !== undefined) row.querySelector(".cal-value").textContent = answer.text;
+  const queued = answer.text !== undefined && Math.abs(answer.value - answer.written) > p.step / 2;
+  said.textContent = answer.error ? (status === 400 ? `400: ${answer.error}` : answer.error)
+    : queued ? "accepted: in effect from the ECU's next control step (read again)"
+      : `written, read back ${answer.text}`;
+  said.className = answer.error ? "bad" : "ok";
+}
+
+function setUpCalibration() {
+  $("calibration").hidden = false;
+  $("cal-read").onclick = readCalibration;
+  readCalibration();
+}
+
 // ---- the stream -------------------------------------------------------------------------
 function connect() {
   const ws = new WebSocket(`ws://${location.host}/ws`);
@@ -252,7 +302,10 @@ function connect() {
       config = message.config;
       if (!plots.length) buildPlots();
       appendRows([], true);
-      if (config.control) setUpControl();
+      if (config.control) {
+        setUpControl();
+        setUpCalibration();
+      }
       return;
     }
     appendRows(message.rows, message.clear);
