@@ -3,12 +3,9 @@ line. Real processes on a bus port and a TCP port of the test's own (no browser 
 
 from __future__ import annotations
 
-import json
 import signal
 import socket
 import sys
-import urllib.error
-import urllib.request
 from pathlib import Path
 
 import pytest
@@ -18,21 +15,7 @@ from hevhil.canio.bus import free_udp_port
 from hevhil.tools.dashboard import control
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from live_procs import dashboard  # noqa: E402
-
-
-def request(url: str, body: dict | None = None, token: str | None = None) -> tuple[int, dict]:
-    headers = {"Content-Type": "application/json"}
-    if token is not None:
-        headers["Authorization"] = f"token {token}"
-    data = None if body is None else json.dumps(body).encode()
-    req = urllib.request.Request(url, data=data, headers=headers,
-                                 method="GET" if body is None else "POST")
-    try:
-        with urllib.request.urlopen(req, timeout=30) as answer:
-            return answer.status, json.loads(answer.read())
-    except urllib.error.HTTPError as exc:
-        return exc.code, json.loads(exc.read())
+from live_procs import dashboard, request  # noqa: E402
 
 
 def test_token_status_is_401_without_and_403_with_another() -> None:
@@ -50,6 +33,8 @@ def test_read_only_by_default_on_loopback_and_the_view_is_json() -> None:
         assert "(read-only)" in child.wait_for("serving http", 0)
         status, answer = request(url + "api/run", {"case": "III"})
         assert status == 404 and "--control" in answer["error"]
+        for path, body in (("api/calibration", None), ("api/calibrate", {"name": "smc.k"})):
+            assert request(url + path, body)[0] == 404  # no calibration panel either
         status, view = request(url + "api/view")
         assert status == 200 and view["frames"] == 0 and len(view["messages"]) == 7
         # the console says why it is silent: what it listens on, and what to start

@@ -116,12 +116,12 @@ def run_dashboard(args: argparse.Namespace) -> int:
         print(f"hevhil dashboard: warning: serving on {args.host}:{port}, reachable from other "
               "machines on that network", file=sys.stderr, flush=True)
     print(f"hevhil dashboard: listening on {description}", file=sys.stderr, flush=True)
+    if dash.calibration is not None:  # before the URL, which a user (or a test) waits for
+        print(f"hevhil dashboard: calibration panel: {dash.calibration.secret.describe()}",
+              file=sys.stderr, flush=True)
     if dash.control is not None:
         print(f"hevhil dashboard: serving {url}?token={dash.token} (--control: runs start and "
               "stop from the page; requests without this token are refused)",
-              file=sys.stderr, flush=True)
-        assert dash.calibration is not None
-        print(f"hevhil dashboard: calibration panel: {dash.calibration.secret.describe()}",
               file=sys.stderr, flush=True)
     else:
         print(f"hevhil dashboard: serving {url} (read-only)", file=sys.stderr, flush=True)
