@@ -2,8 +2,8 @@
 runs play on a bus port of the test's own: the page loads and says why it is silent, its plots
 and `data-signal` values follow the frames the test itself receives, a case III run shows the
 engine pulling up to the driven plate as it happens (and the driven plate's speed through the
-slip as the bus carried it), and --control works from the page with the token and refuses
-without it.
+slip as the bus carried it), --control works from the page with the token and refuses
+without it, and its calibration panel writes a value to a running ECU and shows it read back.
 
 Set HEVHIL_DASHBOARD_SCREENSHOT=FILE to keep the case III screenshot (docs/figures has one).
 """
@@ -25,7 +25,7 @@ from hevhil.protocol.dbc import load_dbc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "watch"))
-from live_procs import dashboard, lockstep_run  # noqa: E402
+from live_procs import calibratable_run, dashboard, lockstep_run, secret_file  # noqa: E402
 from traffic import default_bus  # noqa: E402
 
 pytestmark = [pytest.mark.browser,
@@ -193,3 +193,27 @@ def test_control_from_the_page_needs_the_token(page) -> None:
         page.click("#stop")
         page.wait_for_function("document.querySelector('#run-state').textContent"
                                " === 'not running'", timeout=WAIT_MS)
+
+
+ANSWERED = """name => {  // the write's answer is in the page, whichever it is
+    const cell = document.querySelector(`#cal tr[data-cal="${name}"] .cal-answer`);
+    return cell.classList.contains("ok") || cell.classList.contains("bad");
+}"""
+
+
+def test_a_calibration_written_from_the_page_is_read_back_from_the_ecu(page, tmp_path) -> None:
+    port, secret = free_udp_port(), secret_file(tmp_path)
+    with dashboard(port, "--control", "--uds-secret-file", str(secret)) as (url, _), \
+            calibratable_run(port, secret):
+        page.goto(url)
+        sigma = page.locator("#cal tr[data-cal='smc.sigma']")
+        page.click("#cal-read")  # the run came after the page's first read
+        page.wait_for_function("document.querySelector('#cal-state').textContent"
+                               ".startsWith('read at')", timeout=WAIT_MS)
+        assert sigma.locator(".cal-value").inner_text() == "1.000 rad/s"  # as configured
+        assert sigma.locator("input").get_attribute("max") == "100"  # the catalogue's limits
+        sigma.locator("input").fill("1.375")
+        sigma.locator("button").click()
+        page.wait_for_function(ANSWERED, arg="smc.sigma", timeout=WAIT_MS)
+        assert sigma.locator(".cal-answer").inner_text() == "written, read back 1.375 rad/s"
+        assert sigma.locator(".cal-value").inner_text() == "1.375 rad/s"

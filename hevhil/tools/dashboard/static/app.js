@@ -276,7 +276,7 @@ async function readCalibration() {
 async function writeCalibration(p) {
   const row = calRow(p.name), said = row.querySelector(".cal-answer");
   said.textContent = "writing…";
-  said.className = "";
+  said.classList.remove("ok", "bad");
   const [status, answer] = await request("/api/calibrate",
     { name: p.name, value: row.querySelector("input").value });
   if (answer.text !== undefined) row.querySelector(".cal-value").textContent = answer.text;
@@ -284,7 +284,7 @@ async function writeCalibration(p) {
   said.textContent = answer.error ? (status === 400 ? `400: ${answer.error}` : answer.error)
     : queued ? "accepted: in effect from the ECU's next control step (read again)"
       : `written, read back ${answer.text}`;
-  said.className = answer.error ? "bad" : "ok";
+  said.classList.add(answer.error ? "bad" : "ok");
 }
 
 function setUpCalibration() {
