@@ -264,6 +264,7 @@ async function readCalibration() {
   const [status, answer] = await request("/api/calibration");
   if (status !== 200) {
     $("cal-state").textContent = status ? `${status}: ${answer.error}` : answer.error;
+    $("cal-state").className = "bad";
     return;
   }
   if (!$("cal").tBodies[0].rows.length) buildCalibration(answer.parameters);
@@ -271,6 +272,7 @@ async function readCalibration() {
     calRow(p.name).querySelector(".cal-value").textContent = p.text ?? "-";
   }
   $("cal-state").textContent = answer.error || `read at ${new Date().toLocaleTimeString()}`;
+  $("cal-state").className = answer.error ? "bad" : "";
 }
 
 async function writeCalibration(p) {
