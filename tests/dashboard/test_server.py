@@ -73,6 +73,8 @@ def test_a_missing_extra_is_one_line_naming_it(monkeypatch, capsys) -> None:
     (["--port", "70000"], "--port: expected 0..65535, got 70000"),
     (["--control", "--faults", "/nonexistent"], "--faults: /nonexistent: no such folder"),
     (["--dbc", "/nonexistent.dbc"], "/nonexistent.dbc: cannot read DBC"),
+    (["--control", "--uds-secret-file", "/nonexistent"],
+     "--uds-secret-file /nonexistent: cannot read: No such file or directory"),
 ])
 def test_bad_flags_are_one_line(argv, expected, capsys) -> None:
     assert cli.main(["dashboard", *argv]) == 2

@@ -1,12 +1,14 @@
-"""`hevhil dashboard [bus flags] [--host H] [--port P] [--dbc FILE] [--control]`: the bench's
-ControlDesk in a browser: live plots, per-message health and every signal, from the bus.
+"""`hevhil dashboard [bus flags] [--host H] [--port P] [--dbc FILE] [--control]
+[--uds-secret-file FILE]`: the bench's ControlDesk in a browser: live plots, per-message health
+and every signal, from the bus; with --control, runs and calibration.
 
 A listen-only process of its own (it sends no frame but the calibration panel's UDS requests,
 when a user asks for one), so it cannot slow the nodes but by the CPU it takes, which the
 benchmarks measure. Safe by default: bound to 127.0.0.1, and read-only; another host only when
 asked (with a warning), runs and calibration writes only with --control and the token it
-prints (the writes also need the ECU's SecurityAccess secret, --uds-secret-file). This module only parses and checks: the web parts (Starlette, uvicorn) are
-the `dashboard` extra and are imported once they are known to be installed.
+prints (the writes also need the ECU's SecurityAccess secret, --uds-secret-file). This
+module only parses and checks: the web parts (Starlette, uvicorn) are the `dashboard` extra and
+are imported once they are known to be installed.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from hevhil.canio import live_runs
 from hevhil.config import load_config
 from hevhil.errors import ConfigError, HevhilError
 from hevhil.protocol.dbc import load_dbc
-from hevhil.protocol.uds.security import add_secret_argument
+from hevhil.protocol.uds.security import add_secret_argument, resolve_secret
 
 EXTRA_MODULES = ("starlette", "uvicorn", "websockets")
 DEFAULT_PORT = 8050
@@ -81,6 +83,8 @@ def run_dashboard(args: argparse.Namespace) -> int:
     loopback = check_host(args.host)
     if args.faults is not None and not args.faults.is_dir():
         raise ConfigError(f"--faults: {args.faults}: no such folder")
+    if args.control:
+        resolve_secret(args.uds_secret_file)  # an unreadable file: one line, before serving
     dbc = load_dbc(args.dbc)
     config = load_config(args.config)
     from hevhil.tools.dashboard import server  # the extra is installed: now import it

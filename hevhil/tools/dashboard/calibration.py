@@ -102,7 +102,8 @@ class CalibrationPanel:
                 return request(client), None
         except uds_errors.NegativeResponseException as exc:
             response = exc.response
-            return None, (f"{what}: the ECU refused {response.service.get_name()}: "
+            service = response.service.get_name() if response.service else "the request"
+            return None, (f"{what}: the ECU refused {service}: "
                           f"{in_words(response.code_name)} (NRC 0x{response.code:02X})")
         except uds_errors.TimeoutException:
             return None, (f"{what}: no answer from the ECU within {self.tester.timeout:g} s on "
