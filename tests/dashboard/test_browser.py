@@ -21,6 +21,7 @@ import pytest
 
 from benchmarks import browser
 from hevhil.canio.bus import deepen_receive_buffer, free_udp_port
+from hevhil.config import load_config
 from hevhil.protocol.dbc import load_dbc
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -210,7 +211,8 @@ def test_a_calibration_written_from_the_page_is_read_back_from_the_ecu(page, tmp
         page.click("#cal-read")  # the run came after the page's first read
         page.wait_for_function("document.querySelector('#cal-state').textContent"
                                ".startsWith('read at')", timeout=WAIT_MS)
-        assert sigma.locator(".cal-value").inner_text() == "1.000 rad/s"  # as configured
+        configured = load_config().controllers.surface.sigma_rad_s
+        assert sigma.locator(".cal-value").inner_text() == f"{configured:.3f} rad/s"
         assert sigma.locator("input").get_attribute("max") == "100"  # the catalogue's limits
         sigma.locator("input").fill("1.375")
         sigma.locator("button").click()
