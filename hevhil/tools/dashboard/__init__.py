@@ -1,11 +1,14 @@
-"""`hevhil dashboard [bus flags] [--host H] [--port P] [--dbc FILE] [--control]`: the bench's
-ControlDesk in a browser: live plots, per-message health and every signal, from the bus.
+"""`hevhil dashboard [bus flags] [--host H] [--port P] [--dbc FILE] [--control]
+[--uds-secret-file FILE]`: the bench's ControlDesk in a browser: live plots, per-message health
+and every signal, from the bus; with --control, runs and calibration.
 
-A listen-only process of its own (it never sends a frame), so it cannot slow the nodes but by
-the CPU it takes, which the benchmarks measure. Safe by default: bound to 127.0.0.1, and
-read-only; another host only when asked (with a warning), runs only with --control and the
-token it prints. This module only parses and checks: the web parts (Starlette, uvicorn) are
-the `dashboard` extra and are imported once they are known to be installed.
+A listen-only process of its own (it sends no frame but the calibration panel's UDS requests,
+when a user asks for one), so it cannot slow the nodes but by the CPU it takes, which the
+benchmarks measure. Safe by default: bound to 127.0.0.1, and read-only; another host only when
+asked (with a warning), runs and calibration writes only with --control and the token it
+prints (the writes also need the ECU's SecurityAccess secret, --uds-secret-file). This
+module only parses and checks: the web parts (Starlette, uvicorn) are the `dashboard` extra and
+are imported once they are known to be installed.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from hevhil.canio import live_runs
 from hevhil.config import load_config
 from hevhil.errors import ConfigError, HevhilError
 from hevhil.protocol.dbc import load_dbc
+from hevhil.protocol.uds.security import add_secret_argument, resolve_secret
 
 EXTRA_MODULES = ("starlette", "uvicorn", "websockets")
 DEFAULT_PORT = 8050
@@ -47,6 +51,7 @@ def add_dashboard_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--faults", type=Path, metavar="DIR",
                         help=f"--control: folder of fault plans offered (default: {FAULTS_FOLDER}"
                              ", where there is one)")
+    add_secret_argument(parser)  # --control: the calibration panel's SecurityAccess, as diag's
 
 
 def missing_extra() -> str | None:
@@ -78,9 +83,12 @@ def run_dashboard(args: argparse.Namespace) -> int:
     loopback = check_host(args.host)
     if args.faults is not None and not args.faults.is_dir():
         raise ConfigError(f"--faults: {args.faults}: no such folder")
+    if args.control:
+        resolve_secret(args.uds_secret_file)  # an unreadable file: one line, before serving
     dbc = load_dbc(args.dbc)
     config = load_config(args.config)
     from hevhil.tools.dashboard import server  # the extra is installed: now import it
+    from hevhil.tools.dashboard.calibration import CalibrationPanel
     from hevhil.tools.dashboard.control import RunControl, bus_flags, bus_plans, new_token
     from hevhil.tools.dashboard.live import LiveState
 
@@ -97,7 +105,9 @@ def run_dashboard(args: argparse.Namespace) -> int:
     lock = threading.Lock()
     dash = server.Dashboard(state, lock)
     if args.control:
-        dash.control = RunControl(flags, bus_plans(args.faults or FAULTS_FOLDER, dbc), dbc.path)
+        dash.control = RunControl(flags, bus_plans(args.faults or FAULTS_FOLDER, dbc), dbc.path,
+                                  args.uds_secret_file)
+        dash.calibration = CalibrationPanel(args, dbc)
         dash.token = new_token()
     # the page and the console say why the bus is silent (live.silence_reason), with the run
     # announced on another bus, if one is
@@ -110,6 +120,9 @@ def run_dashboard(args: argparse.Namespace) -> int:
         print(f"hevhil dashboard: warning: serving on {args.host}:{port}, reachable from other "
               "machines on that network", file=sys.stderr, flush=True)
     print(f"hevhil dashboard: listening on {description}", file=sys.stderr, flush=True)
+    if dash.calibration is not None:  # before the URL, which a user (or a test) waits for
+        print(f"hevhil dashboard: calibration panel: {dash.calibration.secret.describe()}",
+              file=sys.stderr, flush=True)
     if dash.control is not None:
         print(f"hevhil dashboard: serving {url}?token={dash.token} (--control: runs start and "
               "stop from the page; requests without this token are refused)",
