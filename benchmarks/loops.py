@@ -81,7 +81,8 @@ class ReplayBus(can.BusABC):
     `answer(frame)` gives the frames a sent frame brings back (queued for reading); with a
     `pacer`, a read that finds nothing queued waits for its next deadline and takes
     `batch(k)`, and the time from that batch's last frame to the next read is booked as the
-    reader's work."""
+    reader's work. The pacer starts at the reader's first frame sent, as a plant starts on
+    its ECU's first heartbeat: until then the bus is silent."""
 
     def __init__(self, answer: Callable[[can.Message], list[can.Message]] = lambda m: [],
                  pacer: Pacer | None = None,
@@ -91,14 +92,21 @@ class ReplayBus(can.BusABC):
         self._queue: deque[can.Message] = deque()
         self.work = array("q")
         self._handed_ns: int | None = None
+        self._paced = False
 
     def queue(self, frames: Sequence[can.Message]) -> None:
         self._queue.extend(frames)
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self._pacer is not None and not self._paced:
+            self._pacer.start()
+            self._paced = True
         self._queue.extend(self._answer(msg))
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if not self._queue and self._pacer is not None and not self._paced:
+            time.sleep(timeout or 0.0)  # silent until the reader announces itself
+            return None, False
         if not self._queue and self._pacer is not None and self._batch is not None:
             if self._handed_ns is not None:
                 self.work.append(time.monotonic_ns() - self._handed_ns)
@@ -158,8 +166,7 @@ def ecu_loop(recording: dict[str, Any], seconds: float) -> dict[str, Any]:
     pacer = Pacer(PERIOD_NS)
     bus = ReplayBus(pacer=pacer, batch=lambda k: steps[min(k, n_control - 1)])
     node = EcuNode(_started(dbc, bus), "III", realtime=True, peer_timeout_s=1.0)
-    pacer.start()
-    try:
+    try:  # the pacer starts with the ECU's first heartbeat (ReplayBus)
         node.run(n_control)
     finally:
         node.io.close()
