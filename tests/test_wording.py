@@ -33,3 +33,10 @@ def test_a_lockstep_ecu_reads_as_response_times_against_no_deadline() -> None:
                 "lateness_max_us": 200.0, "overruns": 0, "paced": False}
     assert timing_line(answered) == ("2 steps, response p50 70 us, p99 150 us, max 200 us "
                                      "(lockstep: no deadline, so no overruns)")
+
+
+def test_a_realtime_ecu_reads_as_response_times_like_its_own_line() -> None:
+    answered = {"steps": 2, "lateness_p50_us": 70.0, "lateness_p99_us": 150.0,
+                "lateness_max_us": 200.0, "overruns": 1, "response_p99_us": 150.0}
+    assert timing_line(answered) == ("2 steps, response p50 70 us, p99 150 us, max 200 us, "
+                                     "overruns 1")

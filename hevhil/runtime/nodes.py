@@ -375,7 +375,8 @@ def run_to_summary(started: Started, loop: Callable[[], None],
 
 
 def timing_line(t: Mapping[str, Any]) -> str:
-    """'N steps, lateness p50/p99/max, overruns' (or the rate when nothing was paced)."""
+    """'N steps, lateness p50/p99/max, overruns' (the ECU's: response times; the rate when
+    nothing was paced)."""
     if t.get("lateness_p50_us") is None:
         rate = t.get("steps_per_s")
         return f"{plural(t['steps'], 'step')}, not paced (lockstep), {rate or 0:.0f} steps/s"
@@ -383,7 +384,8 @@ def timing_line(t: Mapping[str, Any]) -> str:
         return (f"{plural(t['steps'], 'step')}, response p50 {t['lateness_p50_us']:.0f} us, "
                 f"p99 {t['lateness_p99_us']:.0f} us, max {t['lateness_max_us']:.0f} us "
                 "(lockstep: no deadline, so no overruns)")
-    return (f"{plural(t['steps'], 'step')}, lateness p50 {t['lateness_p50_us']:.0f} us, "
+    what = "response" if "response_p99_us" in t else "lateness"  # the ECU's is its answers'
+    return (f"{plural(t['steps'], 'step')}, {what} p50 {t['lateness_p50_us']:.0f} us, "
             f"p99 {t['lateness_p99_us']:.0f} us, max {t['lateness_max_us']:.0f} us, "
             f"overruns {t['overruns']}{_first_second(t)}")
 
