@@ -124,7 +124,9 @@ def _header_lines(state: MonitorState) -> list[Text]:
 def messages_table(state: MonitorState, columns: str = "full", boxed: bool = True) -> Table:
     """One row per DBC message: rate vs the DBC cycle time, staleness, rejected frames.
     `columns`: "full" (every column and the signals), "medium" (no signals), "compact"."""
-    table = _table("messages", boxed)
+    # judged on this process's own arrival times: a stall of the monitor's own reads a
+    # timeout here that the nodes may not have had
+    table = _table("messages (as this monitor receives them)" if boxed else "messages", boxed)
     compact = columns == "compact"
     if compact:
         titles: tuple[str, ...] = ("message", "state", "period/DBC ms", "age ms")
