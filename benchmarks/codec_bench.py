@@ -4,15 +4,22 @@ Ours: `Encoder.encode` (range saturation, counter, Step, E2E profile-2 CRC) and
 `Decoder.decode` (kind, DLC, CRC, raw range, value table, counter state). Plain cantools:
 `Message.encode(strict=True)` and `Message.decode`, no E2E. Values are random within each
 signal's DBC range, drawn once, so both sides encode the same frames.
+
+    python -m benchmarks.codec_bench [--frames N] [--json FILE]   # this section alone
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import random
+import sys
 import time
+from collections.abc import Sequence
+from pathlib import Path
 
 from hevhil.protocol.codec import Decoder, Encoder
-from hevhil.protocol.dbc import COUNTER, CRC, PROTOCOL_SIGNALS, STEP, Dbc
+from hevhil.protocol.dbc import COUNTER, CRC, PROTOCOL_SIGNALS, STEP, Dbc, load_dbc
 
 
 def _values(dbc: Dbc, name: str, rng: random.Random, n: int) -> list[dict[str, float]]:
@@ -61,3 +68,26 @@ def bench_message(dbc: Dbc, name: str, n: int, rng: random.Random) -> dict:
 def run(dbc: Dbc, n: int, seed: int = 8) -> dict:
     rng = random.Random(seed)
     return {"rows": [bench_message(dbc, m.name, n, rng) for m in dbc.db.messages]}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.codec_bench",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=2000, help="frames a message (default "
+                        "2000, the full benchmark's)")
+    parser.add_argument("--json", type=Path, help="write the result to this file")
+    args = parser.parse_args(argv)
+    result = run(load_dbc(), args.frames)
+    print(f"{'message':<16} {'ours enc':>9} {'cantools enc':>13} {'ours dec':>9} "
+          f"{'cantools dec':>13}  (us a frame, best of {REPEATS})")
+    for row in result["rows"]:
+        print(f"{row['message']:<16} {row['ours_encode_e2e_us']:>9.2f} "
+              f"{row['cantools_encode_us']:>13.2f} {row['ours_decode_check_us']:>9.2f} "
+              f"{row['cantools_decode_us']:>13.2f}")
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
