@@ -1,11 +1,10 @@
 """Where each signal sits in its frame and what its raw counts mean, read once from the DBC.
 
 A `MessageLayout` is a plain, frozen description of one message: per signal the start bit,
-length, byte order, signedness, scale, offset, the DBC range and the raw counts of that range
-(the counts the encoder saturates to), and the value table if it has one. Everything a
-bit-level pack/unpack needs is here as numbers, so a compiled one (numba) can be generated
-from `MessageLayout.columns()` without touching cantools; today's codec uses cantools for the
-packing itself and this layout for the checks.
+length, byte order, signedness, scale, offset (and whether cantools keeps whole numbers whole
+or the raw value is an IEEE float), the DBC range and the raw counts of that range (the counts
+the encoder saturates to), and the value table if it has one. Everything a bit-level
+pack/unpack needs is here as numbers: `hevhil.protocol.packing` generates the codec's from it.
 
 `value_table(signal)` turns a DBC value table into an `IntEnum` named after the signal
 (DriveMode, ClutchState, Case), so code that needs a mode's number asks the DBC for it.
@@ -40,6 +39,8 @@ class SignalLayout:
     raw_low: int  # the raw counts of the range's ends: what the encoder saturates to
     raw_high: int
     choices: frozenset[int] | None  # the value table's numbers, if the signal has one
+    integer_scaling: bool  # whole scale and offset on integer counts: cantools keeps ints
+    float_raw: bool  # the raw value is an IEEE float (SIG_VALTYPE_), not a count
 
     @property
     def modulo(self) -> int:
@@ -94,7 +95,17 @@ def signal_layout(signal: Signal) -> SignalLayout:
         scale=scale, offset=offset, minimum=minimum, maximum=maximum,
         # the counts inside the range (a range end between two counts is not reachable)
         raw_low=math.ceil(raw_low - RAW_TOLERANCE), raw_high=math.floor(raw_high + RAW_TOLERANCE),
-        choices=frozenset(int(k) for k in signal.choices) if signal.choices else None)
+        choices=frozenset(int(k) for k in signal.choices) if signal.choices else None,
+        integer_scaling=_integer_scaling(signal), float_raw=signal.conversion.is_float)
+
+
+def _integer_scaling(signal: Signal) -> bool:
+    """Whether cantools' conversion keeps whole numbers whole (its identity or integer
+    conversion: a whole scale and offset on an integer raw value), so a decoded count stays
+    an int and an encoded value is divided by an int."""
+    conversion = signal.conversion
+    return (not conversion.is_float and float(conversion.scale).is_integer()
+            and float(conversion.offset).is_integer())
 
 
 def message_layout(message: Message) -> MessageLayout:
