@@ -1,7 +1,7 @@
 """Encode and decode the DBC's frames with their E2E protection (AUTOSAR profile 2).
 
 `Encoder` owns one message's alive counter: it saturates values to the DBC range (counted),
-adds the counter and the lockstep Step, then the CRC through `cantools.autosar`.
+adds the counter and the lockstep Step, then the profile-2 CRC.
 NaN or infinity is never put on the bus: `encode` raises `EncodeError` naming the message and
 signal. A non-finite value is a model or controller bug; substituting a number would actuate
 something nobody computed, while stopping lets the peer's timeout take it to its safe state.
@@ -14,9 +14,13 @@ Speed (both sit in every control step): the E2E CRC is a table-driven CRC-8 (pol
 init and final XOR 0xFF: AUTOSAR profile 2), bit-for-bit what `cantools.autosar` computes
 through crccheck, which loops bit by bit in Python and was the largest item of the codec's
 profile; tests/bus/test_fast_codec.py checks it on random payloads for every message and
-every data ID. cantools encodes with strict=False because `_value` has already enforced
-presence, finiteness and the DBC range (the only things strict checks), and the protocol
-values are in range by construction; the encoding itself is the same cantools code.
+every data ID. The bit packing is `hevhil.protocol.packing`: per message a pack and an unpack
+generated from the DBC's layout and compiled once, which give cantools' bytes and raw counts
+bit for bit (tests/protocol/test_packing.py: cantools' `encode(strict=False)`, as this codec
+used before, and `decode`, on random values for every message). strict=False was right
+because `_value` has already enforced presence, finiteness and the DBC range (the only
+things strict checks); the generated pack checks only that each raw count fits its bits.
+cantools stays the reference in the tests and for the tools that print decoded logs.
 """
 
 from __future__ import annotations
@@ -30,8 +34,9 @@ import can
 from cantools.database.can import Message, Signal
 
 from hevhil.errors import HevhilError
-from hevhil.protocol.dbc import COUNTER, CRC, PROTOCOL_SIGNALS, STEP, Dbc
+from hevhil.protocol.dbc import COUNTER, PROTOCOL_SIGNALS, STEP, Dbc
 from hevhil.protocol.layout import MessageLayout
+from hevhil.protocol.packing import packer
 from hevhil.protocol.receiver import MessageState
 
 
@@ -73,7 +78,16 @@ class Encoder:
         self._counter_modulo, self._step_modulo = dbc.counter_modulo, dbc.step_modulo
         app = dbc.app_signals(message_name)
         self._app_signals = [s for s in self.message.signals if s.name in app]
-        self._range = {s.name: (s.minimum, s.maximum) for s in dbc.layout(message_name).signals}
+        layout = dbc.layout(message_name)
+        self._range = {s.name: (s.minimum, s.maximum) for s in layout.signals}
+        self._pack = packer(layout).pack
+        # The packer takes every signal in DBC order: where the application's values and the
+        # protocol's (counter, Step; the CRC is 0 until computed over the packed bytes) go.
+        names = [s.name for s in layout.signals]
+        self._app_at = [(names.index(s.name), s) for s in self._app_signals]
+        self._counter_at = names.index(COUNTER)
+        self._step_at = names.index(STEP) if self._has_step else None
+        self._blank_row: list[float] = [0] * len(names)
 
     @property
     def signal_names(self) -> list[str]:
@@ -82,14 +96,15 @@ class Encoder:
 
     def encode(self, signals: Mapping[str, float], step: int | None = None) -> can.Message:
         """The next frame of this message carrying `signals` (physical values)."""
-        values = {s.name: self._value(s, signals) for s in self._app_signals}
-        values[COUNTER] = self.counter
-        values[CRC] = 0
-        if self._has_step:
+        row = self._blank_row.copy()
+        for at, signal in self._app_at:
+            row[at] = self._value(signal, signals)
+        row[self._counter_at] = self.counter
+        if self._step_at is not None:
             if step is None:
                 raise EncodeError(f'message "{self.message.name}" needs a Step, got None')
-            values[STEP] = step % self._step_modulo
-        data = bytearray(self.message.encode(values, strict=False))  # checked in _value
+            row[self._step_at] = step % self._step_modulo
+        data = bytearray(self._pack(*row))  # in range: checked in _value
         data[0] = profile2_crc(data, self.data_id)
         self.counter = (self.counter + 1) % self._counter_modulo
         return can.Message(arbitration_id=self.message.frame_id, data=data,
@@ -132,6 +147,10 @@ class Decoder:
         # Per-message signal facts hoisted out of the per-frame checks (same arithmetic).
         self._checks = {m.name: _signal_checks(m, dbc.layout(m.name))
                         for m in self._messages.values()}
+        self._unpack_raw = {m.frame_id: packer(dbc.layout(m.name)).unpack_raw
+                            for m in self._messages.values()}
+        self._counter_at = {m.name: [s.name for s in m.signals].index(COUNTER)
+                            for m in self._messages.values()}
 
     @property
     def receive_ids(self) -> list[int]:
@@ -151,12 +170,12 @@ class Decoder:
         if len(data) < 2 or data[0] != profile2_crc(data, self._data_id[msg.arbitration_id]):
             state.on_reject("crc", now_ns)
             return None
-        raw = _raw_counts(message, data)
+        raw = self._unpack_raw[msg.arbitration_id](data)
         values, problem = _checked_physical(self._checks[message.name], raw)
         if problem is not None:
             state.on_reject(problem, now_ns)
             return None
-        if not state.on_frame(int(raw[COUNTER]), now_ns).used:
+        if not state.on_frame(raw[self._counter_at[message.name]], now_ns).used:
             return None
         self.last[message.name] = values
         return values
@@ -190,11 +209,6 @@ class Decoder:
 _Check = tuple[str, frozenset[int] | None, float, float, float, float]
 
 
-def _raw_counts(message: Message, data: bytes) -> Mapping[str, int]:
-    """cantools' decode of a frame into raw counts (no scaling, no value-table names)."""
-    return cast(Mapping[str, int], signal_values(message, data, scaling=False))
-
-
 def signal_values(message: Message, data: bytes, scaling: bool = True) -> dict[str, float]:
     """cantools' decode of a payload, numbers only (value-table entries as their number);
     no check at all: for a frame being changed on purpose (fault injection)."""
@@ -216,13 +230,13 @@ def _signal_checks(message: Message, layout: MessageLayout) -> list[_Check]:
     return checks
 
 
-def _checked_physical(checks: list[_Check], raw: Mapping[str, float]
+def _checked_physical(checks: list[_Check], raw: tuple[int, ...]
                       ) -> tuple[dict[str, float], str | None]:
-    """Physical values, or the first problem ('value_table', 'range'), in one pass (raw is
-    cantools' decode with scaling=False: whole counts). An integer scale keeps an int."""
+    """Physical values, or the first problem ('value_table', 'range'), in one pass (raw: the
+    packer's counts in DBC order, as cantools' decode with scaling=False gives them). An
+    integer scale keeps an int."""
     values: dict[str, float] = {}
-    for name, table, scale, offset, low, high in checks:
-        value = int(raw[name])
+    for (name, table, scale, offset, low, high), value in zip(checks, raw, strict=True):
         if table is not None and value not in table:
             return values, "value_table"
         physical = value * scale + offset
