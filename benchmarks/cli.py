@@ -119,5 +119,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     (args.out / "bench.md").write_text(text + "\n", encoding="utf-8")
     print(text)
     log.info("wrote %s and %s", args.out / "bench.json", args.out / "bench.md")
-    failed = [k for k, v in result.items() if isinstance(v, dict) and "error" in v]
+    failed = broken(result)
+    for name in failed:
+        log.error("section %s failed: see its error in bench.json", name)
     return 1 if failed or math.isnan(result["bus_load"]["measured"].get("load_pct", 0.0)) else 0
+
+
+def broken(result: dict) -> list[str]:
+    """The sections that failed, and the rows of our own loops that did (a row of cyclictest,
+    a tool of the host's that may be missing, is not ours to fail on)."""
+    failed = [k for k, v in result.items() if isinstance(v, dict) and "error" in v]
+    rows = result.get("loop_lateness", {}).get("rows", [])
+    failed += [f"loop_lateness/{row['loop']} ({row.get('policy', '?')})" for row in rows
+               if "error" in row and row.get("loop") != "cyclictest"]
+    return failed

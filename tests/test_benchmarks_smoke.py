@@ -102,3 +102,15 @@ def test_first_second_runs_with_and_without_the_warm_up(tmp_path: Path) -> None:
         said = "warm-up done" if row["warm_up"] else "warm-up skipped"
         assert row["plant"]["said"].startswith(said) and row["ecu"]["said"].startswith(said)
     assert result["with_warm_up"]["runs"] == result["without_warm_up"]["runs"] == 1
+
+
+def test_a_failed_row_of_our_own_loops_fails_the_benchmarks_but_a_missing_tool_does_not(
+        ) -> None:
+    from benchmarks.cli import broken
+
+    rows = [{"loop": "cyclictest", "policy": "fifo", "error": "cyclictest missing"},
+            {"loop": "plant", "policy": "fifo", "p50_us": 1.0}]
+    assert broken({"loop_lateness": {"rows": rows}}) == []
+    rows.append({"loop": "ecu", "policy": "fifo", "error": "ForeignBench: ..."})
+    assert broken({"loop_lateness": {"rows": rows}, "codec": {"error": "boom"}}) == [
+        "codec", "loop_lateness/ecu (fifo)"]
