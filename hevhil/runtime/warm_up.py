@@ -11,9 +11,10 @@ ready before step 0):
 - a full collection and `gc.freeze()`: the start-up heap (the imports' objects) moves to a
   permanent generation that later collections do not walk. A full collection of it takes
   12-45 ms on a 2-core VM, tens of 1 ms periods;
-- `mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT)` where permitted: pages once touched stay
-  in RAM, so no deadline waits on the swap. ONFAULT locks pages as they are touched rather
-  than faulting in every mapping at once (each thread's 8 MiB stack would become resident).
+- `mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT)` where permitted without a limit
+  (`lock_memory`): pages once touched stay in RAM, so no deadline waits on the swap. ONFAULT
+  locks pages as they are touched rather than faulting in every mapping at once (each
+  thread's 8 MiB stack would become resident).
 
 `HEVHIL_WARM_UP=0` skips it all, to measure what it buys (`python -m benchmarks.first_second`).
 """
@@ -24,12 +25,15 @@ import ctypes
 import ctypes.util
 import gc
 import os
+import resource
 from collections.abc import Callable
+from pathlib import Path
 
 from hevhil.protocol.codec import Decoder, Encoder
 from hevhil.protocol.dbc import Dbc
 
 MCL_CURRENT, MCL_FUTURE, MCL_ONFAULT = 1, 2, 4  # linux/mman.h
+CAP_IPC_LOCK = 14  # linux/capability.h
 SWITCH = "HEVHIL_WARM_UP"
 
 
@@ -64,7 +68,14 @@ def codec_first_calls(dbc: Dbc, node: str) -> dict[str, float]:
 
 
 def lock_memory() -> str:
-    """mlockall where permitted; what it got, in a few words."""
+    """mlockall where permitted; what it got, in a few words.
+
+    Only without a memory-lock limit (CAP_IPC_LOCK, or RLIMIT_MEMLOCK unlimited): under a
+    finite limit, MCL_FUTURE would make every later allocation past it fail, a MemoryError
+    in the middle of a run, so a limited process is left unlocked and says why."""
+    limit = resource.getrlimit(resource.RLIMIT_MEMLOCK)[0]
+    if limit != resource.RLIM_INFINITY and not has_ipc_lock():
+        return f"memory not locked (RLIMIT_MEMLOCK {limit // 1024} KiB, no CAP_IPC_LOCK)"
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
         if libc.mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) != 0:
@@ -72,3 +83,14 @@ def lock_memory() -> str:
     except (OSError, AttributeError) as exc:
         return f"memory not locked ({type(exc).__name__})"
     return "memory locked (mlockall, on fault)"
+
+
+def has_ipc_lock(status: Path = Path("/proc/self/status")) -> bool:
+    """Whether this process holds CAP_IPC_LOCK (bit 14 of CapEff): no memory-lock limit."""
+    try:
+        for line in status.read_text().splitlines():
+            if line.startswith("CapEff:"):
+                return bool(int(line.split()[1], 16) >> CAP_IPC_LOCK & 1)
+    except (OSError, ValueError, IndexError):
+        pass
+    return False

@@ -43,3 +43,19 @@ def test_the_switch_skips_it_and_says_so(monkeypatch, restored) -> None:
 
 def test_memory_locking_says_what_it_got(restored) -> None:
     assert warm_up.lock_memory().startswith(("memory locked", "memory not locked ("))
+
+
+def test_the_ipc_lock_capability_is_read_from_the_process_status(tmp_path) -> None:
+    status = tmp_path / "status"
+    status.write_text("Name:\tx\nCapEff:\t0000000000004000\n")  # bit 14 alone
+    assert warm_up.has_ipc_lock(status)
+    status.write_text("Name:\tx\nCapEff:\t0000000000003fff\n")
+    assert not warm_up.has_ipc_lock(status)
+    assert not warm_up.has_ipc_lock(tmp_path / "missing")
+
+
+def test_a_limited_process_is_left_unlocked_and_says_why(monkeypatch) -> None:
+    monkeypatch.setattr(warm_up.resource, "getrlimit", lambda which: (8 << 20, 8 << 20))
+    monkeypatch.setattr(warm_up, "has_ipc_lock", lambda: False)
+    assert warm_up.lock_memory() == \
+        "memory not locked (RLIMIT_MEMLOCK 8192 KiB, no CAP_IPC_LOCK)"
