@@ -17,7 +17,7 @@ scale and offset giving an int). `Packer.source` is the generated text (`python 
 hevhil.protocol.packing` prints it for every message). Generated source rather than a loop
 over (shift, mask, scale, offset) tuples because, on the same plans, it measured 1.7-2.2x as
 fast to pack and 4-5x as fast to unpack (0.6-1.4 us and 0.3-0.5 us a frame, against
-1.3-2.5 us and 1.3-2.4 us: `python -m benchmarks.packing_choice`, issue 14). Written by
+1.3-2.5 us and 1.3-2.4 us: `python -m benchmarks.packing_choice`). Written by
 hand rather than taken from a library because cantools' own packing, the well-kept one, is
 what it replaces for speed. The numbers are written with `repr`, which gives back the very
 same float, so the arithmetic is the plan's, bit for bit.

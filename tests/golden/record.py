@@ -1,4 +1,4 @@
-"""Record the golden trajectories the compiled hot path is held to (issue 14).
+"""Record the golden trajectories that any speed work on the hot path is held to.
 
     python tests/golden/record.py            # writes tests/golden/*.npz and lockstep_III.json
 
