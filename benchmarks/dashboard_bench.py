@@ -133,19 +133,35 @@ def _body_size(response) -> int:
         return 0
 
 
-def realtime_pair(port: int, seconds: float, workdir: Path) -> tuple[Child, Child, Path]:
-    """(plant, ECU, the plant's samples file) of a realtime case III run on `port`."""
+def realtime_pair(port: int, seconds: float, workdir: Path,
+                  prefix: Sequence[str] = ()) -> tuple[Child, Child, Path]:
+    """(plant, ECU, the plant's samples file) of a realtime case III run on `port`
+    (`prefix`: a command to start them under, e.g. taskset)."""
     flags = [*bus_flags(port), "--clock", "realtime", "--case", "III",
              "--duration", f"{seconds:g}"]
     samples_file = workdir / "dashboard-plant-samples.json"
-    ecu = start(module_argv("ecu_node", *flags), workdir / "dashboard-ecu.log")
-    plant = start(module_argv("benchmarks.plant_probe", *flags, "--probe-out",
-                              str(workdir / "dashboard-probe.json"), "--samples-out",
-                              str(samples_file)), workdir / "dashboard-plant.log")
+    ecu = start([*prefix, *module_argv("ecu_node", *flags)], workdir / "dashboard-ecu.log")
+    plant = start([*prefix, *module_argv("benchmarks.plant_probe", *flags, "--probe-out",
+                                         str(workdir / "dashboard-probe.json"), "--samples-out",
+                                         str(samples_file))], workdir / "dashboard-plant.log")
     return plant, ecu, samples_file
 
 
-def run(phase_s: float, workdir: Path, pairs: int = len(PHASES) // 2) -> dict:
+def pinned(nodes_cpu: int | None) -> tuple[list[str], str]:
+    """With `nodes_cpu`: the nodes' taskset prefix, and this process (so the dashboard and
+    Chromium it starts) moved to the other CPUs; what was pinned, in words."""
+    if nodes_cpu is None:
+        return [], "not pinned"
+    others = os.sched_getaffinity(0) - {nodes_cpu}
+    if not others:
+        raise ValueError(f"--pin-nodes {nodes_cpu}: no other CPU is left for the browser")
+    os.sched_setaffinity(0, others)
+    return (["taskset", "-c", str(nodes_cpu)],
+            f"nodes on CPU {nodes_cpu}, viewer on {sorted(others)}")
+
+
+def run(phase_s: float, workdir: Path, pairs: int = len(PHASES) // 2,
+        nodes_cpu: int | None = None) -> dict:
     phases = ("off", "on") * pairs
     problem = browser.missing()
     if problem is not None:
@@ -153,7 +169,9 @@ def run(phase_s: float, workdir: Path, pairs: int = len(PHASES) // 2) -> dict:
     from playwright.sync_api import sync_playwright
 
     port = free_udp_port()
-    plant, ecu, samples_file = realtime_pair(port, len(phases) * phase_s + MARGIN_S, workdir)
+    prefix, pinning = pinned(nodes_cpu)
+    plant, ecu, samples_file = realtime_pair(port, len(phases) * phase_s + MARGIN_S, workdir,
+                                             prefix)
     windows: dict[str, list[tuple[int, int]]] = {"off": [], "on": []}
     opened: list[dict] = []
     try:
@@ -177,7 +195,7 @@ def run(phase_s: float, workdir: Path, pairs: int = len(PHASES) // 2) -> dict:
         ecu.kill()
     if not alive:
         return {"error": done_plant.output.strip().splitlines()[-3:]}
-    return {"phase_s": phase_s, "phases": list(phases), "each_open": opened,
+    return {"phase_s": phase_s, "phases": list(phases), "pinning": pinning, "each_open": opened,
             "load_end": machine.load_average(),
             **_lateness(json.loads(samples_file.read_text(encoding="utf-8")), windows),
             "open": _mean(opened)}
@@ -232,10 +250,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--phase-s", type=float, default=10.0, help="seconds a phase (default 10)")
     parser.add_argument("--pairs", type=int, default=2, help="off/on pairs (default 2)")
+    parser.add_argument("--pin-nodes", type=int, metavar="CPU",
+                        help="run both nodes on this CPU and the dashboard and Chromium on the "
+                             "others (default: no pinning)")
     parser.add_argument("--json", type=Path, help="write the result to this file")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
-        result = run(args.phase_s, Path(tmp), args.pairs)
+        result = run(args.phase_s, Path(tmp), args.pairs, args.pin_nodes)
     text = json.dumps(result, indent=1, default=str)
     print(text)
     if args.json:
