@@ -71,5 +71,7 @@ def test_every_relative_link_leads_to_a_file_and_heading(path: Path) -> None:
 @pytest.mark.parametrize("path", [ROOT / "README.md", *DOCS], ids=lambda p: p.name)
 def test_no_bookkeeping_words(path: Path) -> None:
     text = path.read_text(encoding="utf-8")
-    found = re.findall(r"\bissue \d+|\bprevious session\b|\bthe seed\b|\bthe issue\b", text)
+    # the paper is "the paper"; words of the project's own bookkeeping stay out of its docs
+    found = re.findall(r"\bissue\s+\d+|\bprevious\s+session\b|\bthe\s+seed\b|\bthe\s+issue\b",
+                       text)
     assert found == []
