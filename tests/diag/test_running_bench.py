@@ -11,24 +11,19 @@ receivers, from each node's own frame log (--log), as tests/faults/test_bus_faul
 from __future__ import annotations
 
 import argparse
-import hashlib
-import hmac
 import json
 import threading
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any, TypeVar
 
-import can
-import isotp
 import pytest
-import udsoncan
 from support.procs import ROOT, bus_flags, child
+from support.uds_tester import open_tester
 from uds_bench import CODECS
 from udsoncan.client import Client
-from udsoncan.connections import PythonIsoTpConnection
 from udsoncan.exceptions import NegativeResponseException, TimeoutException
 
 from hevhil.canio import bus as hbus
@@ -66,30 +61,13 @@ def nodes(tmp_path: Path, port: int, duration: str) -> tuple[Child, Child]:
     return ecu, plant
 
 
-@contextmanager
-def uds_client(port: int) -> Iterator[Client]:
-    """udsoncan over can-isotp, physical addressing 0x7E0 -> 0x7E8, on a bus of its own."""
-    # python-can's udp_multicast bus as the nodes open theirs: host-local, the answer ID
-    # filtered in the kernel and a deep receive buffer, so a busy test process loses nothing
+def uds_client(port: int) -> AbstractContextManager[Client]:
+    """The tester on a bus of its own: python-can's udp_multicast bus as the nodes open
+    theirs, host-local, the answer ID filtered in the kernel and a deep receive buffer, so a
+    busy test process loses nothing."""
     bus, _ = hbus.open_bus(argparse.Namespace(interface="udp_multicast", channel=None,
                                               bus_kwargs={"port": port}), [0x7E8])
-    notifier = can.Notifier(bus, [], timeout=0.05)
-    address = isotp.Address(isotp.AddressingMode.Normal_11bits, txid=0x7E0, rxid=0x7E8)
-    stack = isotp.NotifierBasedCanStack(bus, notifier, address=address,
-                                        params={"tx_padding": 0xCC, "blocksize": 0})
-    settings = dict(udsoncan.configs.default_client_config)
-    settings.update(data_identifiers=CODECS, request_timeout=ANSWER_S, p2_timeout=ANSWER_S,
-                    use_server_timing=False,
-                    security_algo=lambda level, seed, params: hmac.new(
-                        SECRET, bytes(seed), hashlib.sha256).digest()[:4])
-    client = Client(PythonIsoTpConnection(stack), config=settings)
-    client.open()
-    try:
-        yield client
-    finally:
-        client.close()
-        notifier.stop()
-        bus.shutdown()
+    return open_tester(bus, CODECS, SECRET, ANSWER_S)
 
 
 class Patient:

@@ -12,24 +12,21 @@ scenario time for every exchange (13 s: case III's clutch slip, which refuses wr
 
 from __future__ import annotations
 
-import hashlib
-import hmac
 import importlib.metadata
 import json
 import signal
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any, TypeVar
 
 import can
-import isotp
 import pytest
 import udsoncan
 from canutils import VCAN_CHANNEL, open_bus, requires_vcan
+from support.uds_tester import open_tester
 from udsoncan.client import Client
-from udsoncan.connections import PythonIsoTpConnection
 from udsoncan.exceptions import NegativeResponseException, TimeoutException
 
 from ecu_node.__main__ import main as ecu_main
@@ -63,34 +60,14 @@ CODECS: dict[int, Any] = {
 T = TypeVar("T")
 
 
-def key(level: int, seed: bytes, params: Any) -> bytes:
-    """SecurityAccess key: the first 4 bytes of HMAC-SHA256(secret, seed) (README)."""
-    return hmac.new(SECRET, bytes(seed), hashlib.sha256).digest()[:4]
-
-
-@contextmanager
-def uds_client() -> Iterator[Client]:
-    """udsoncan over can-isotp, physical addressing 0x7E0 -> 0x7E8, on a socketcan bus of its
-    own (the kernel filters it to the answers)."""
+def uds_client() -> AbstractContextManager[Client]:
+    """The tester on a socketcan bus of its own (the kernel filters it to the answers)."""
     bus = open_bus(VCAN_CHANNEL, can_filters=[{"can_id": 0x7E8, "can_mask": 0x7FF,
                                                "extended": False}])
-    notifier = can.Notifier(bus, [], timeout=0.05)
-    address = isotp.Address(isotp.AddressingMode.Normal_11bits, txid=0x7E0, rxid=0x7E8)
-    stack = isotp.NotifierBasedCanStack(
-        bus, notifier, address=address,
-        params={"tx_padding": 0xCC, "blocksize": 0, "rx_flowcontrol_timeout": ISOTP_WAIT_MS,
-                "rx_consecutive_frame_timeout": ISOTP_WAIT_MS})
-    settings = dict(udsoncan.configs.default_client_config)
-    settings.update(data_identifiers=CODECS, request_timeout=ANSWER_S, p2_timeout=ANSWER_S,
-                    p2_star_timeout=ANSWER_S, use_server_timing=False, security_algo=key)
-    client = Client(PythonIsoTpConnection(stack), config=settings)
-    client.open()
-    try:
-        yield client
-    finally:
-        client.close()
-        notifier.stop()
-        bus.shutdown()
+    return open_tester(bus, CODECS, SECRET, ANSWER_S,
+                  {"rx_flowcontrol_timeout": ISOTP_WAIT_MS,
+                   "rx_consecutive_frame_timeout": ISOTP_WAIT_MS},
+                  p2_star_timeout=ANSWER_S)
 
 
 def ask(request: Callable[[], T]) -> T:
