@@ -85,6 +85,11 @@ class LoopTiming:
         return k * self.steps_per_control * self.plant_dt
 
 
+def bus_where(description: str) -> str:
+    """A bus description without its note on filtering: where, for an error line."""
+    return description.split(" (")[0]
+
+
 @dataclass
 class Started:
     """A node's resources once start-up succeeded."""
@@ -106,8 +111,8 @@ class Started:
 
     @property
     def bus_where(self) -> str:
-        """The bus description without its note on filtering: where, for an error line."""
-        return self.bus_description.split(" (")[0]
+        return bus_where(self.bus_description)
+
 
     def close(self, ended: Mapping[str, Any] | None = None) -> None:
         """Close the bus and the log; the log's sidecar gets `ended` (how the run ended)."""
@@ -199,7 +204,7 @@ def start(args: argparse.Namespace, node: str) -> Started:
     recorder = None if log_path is None else open_log(
         log_path, case=args.case, config=config, dbc=dbc, bus=description, role=node.lower())
     own = OwnFrames(own_ids, hbus.resolve(args)["interface"] == "udp_multicast", node,
-                    description.split(" (")[0])
+                    bus_where(description))
     inbox = BusReader(bus, [] if recorder is None else [recorder], own)
     log.info("bus %s", description)
     if priority is not None:
