@@ -1,4 +1,5 @@
-# A Monte Carlo robustness study at a scale the paper's bench could not run: 10,000 draws of
+# The paper's future work ("the system delay and parameter sensitivity studies will be
+# involved", its Conclusions) as a Monte Carlo study: 10,000 draws of
 # the PLANT's parameters (each +-20 % about vehicle.yaml; the ECU keeps the nominal values as
 # its model), a one-way CAN delay of 0-20 ms and a frame loss of 0-10 %, under GP-SMC with the
 # fuzzy PI (case III). The heat map bins delay against loss and shows each cell's worst point.
