@@ -34,11 +34,11 @@ converts the node's dicts at the boundary, and gives the laws' state by name (``
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ecu_node import control_step as kernel
 from ecu_node.anti_jerk import ActiveDamper
-from ecu_node.calibration import calibrate
+from ecu_node.calibration import Calibration, calibrate
 from ecu_node.clutch_torque import ClutchTorqueEstimate
 from ecu_node.control_step import COMMAND, ENGINE_LAWS, MOTOR_LAWS
 from ecu_node.drive_cycle import DriveCycle
@@ -55,6 +55,10 @@ from hevhil.errors import ConfigError
 
 REQUIRED = ("EngineSpeed", "MotorSpeed", "VehicleSpeed", "ClutchState", "ClutchTorque")
 __all__ = ["COMMAND", "ENGINE_LAWS", "MOTOR_LAWS", "TABLE_4", "CaseSpec", "Ecu"]
+# The parameters a diagnostic tester may calibrate (hevhil.protocol.uds.catalog's calibration
+# DIDs by name): the surface's, shared by SMC and GP-SMC, and the fuzzy PI's gain ranges.
+SURFACE_PARAMETERS = {"smc.k": "k", "smc.chi": "chi", "smc.sigma": "sigma"}
+FUZZY_PARAMETERS = {f"fuzzy_pi.{name}": name for name in ("kp_min", "kp_max", "ki_min", "ki_max")}
 
 
 @dataclass(frozen=True)
@@ -90,14 +94,18 @@ class Ecu:
             raise ValueError(f"spec: unknown law in {self.spec}")
         scenario = config.scenario
         self.nominal = n = nominal_from_config(config.vehicle, scenario)
-        self.cal = cal = calibrate(n, scenario, config.controllers)
+        cal = calibrate(n, scenario, config.controllers)
         self.cycle = DriveCycle(scenario.drive_cycle)
+        self.st = kernel.fresh_state()
+        self._bind(cal)
+
+    def _bind(self, cal: Calibration) -> None:
+        """The parameter record of `cal`, and the laws' views on the state record."""
+        self.cal, n, st = cal, self.nominal, self.st
         self.params = kernel.params_record(
             {"mode": cal.mode, "driver": cal.driver, "ems": cal.ems, "clutch": cal.clutch,
              "clutch_model": cal.clutch_model, "smc": cal.smc, "gp_smc": cal.gp_smc,
-             "fuzzy": cal.fuzzy}, n.record, self._top(protocol))
-        self.st = kernel.fresh_state()
-        st = self.st
+             "fuzzy": cal.fuzzy}, n.record, self._top(self.protocol))
         self.modes = ModeManager(cal.mode, st["modes"])
         self.driver = Driver(cal.driver, n, st["driver"])
         self.ems = Ems(cal.ems, st["ems"])
@@ -177,3 +185,37 @@ class Ecu:
             s[name] = 0.0
         s["force"] = self.cal.clutch.max_force if mode == Mode.HYBRID else 0.0
         self.clutch.force = float(s["force"])
+
+    # -- what a diagnostic tester reads and calibrates --------------------------------------
+    @property
+    def sliding_surface(self) -> float:
+        """rad/s, the motor law's sliding variable s at its last step (0 before a slip)."""
+        return float(self.st[0]["s"])
+
+    @property
+    def fuzzy_gains(self) -> tuple[float, float]:
+        """The fuzzy PI's current (Kp, Ki): its last step's, Kp_min and Ki_min before one."""
+        terms = self.fuzzy.terms
+        if not terms:
+            return self.cal.fuzzy.kp_min, self.cal.fuzzy.ki_min
+        return terms["kp"], terms["ki"]
+
+    def calibration(self) -> dict[str, float]:
+        """The calibratable parameters in effect, by their DID names."""
+        surface, fuzzy = self.cal.smc.surface, self.cal.fuzzy
+        return {**{name: getattr(surface, field) for name, field in SURFACE_PARAMETERS.items()},
+                **{name: getattr(fuzzy, field) for name, field in FUZZY_PARAMETERS.items()}}
+
+    def calibrate(self, changes: Mapping[str, float]) -> None:
+        """Put calibration writes into the controllers, between two steps (the node calls it
+        at a step boundary; the diagnostic server refuses writes while the clutch slips)."""
+        unknown = set(changes) - set(SURFACE_PARAMETERS) - set(FUZZY_PARAMETERS)
+        if unknown:
+            raise KeyError(f"calibrate: no parameter {', '.join(sorted(unknown))}")
+        surface = replace(self.cal.smc.surface, **{
+            SURFACE_PARAMETERS[n]: v for n, v in changes.items() if n in SURFACE_PARAMETERS})
+        fuzzy = replace(self.cal.fuzzy, **{
+            FUZZY_PARAMETERS[n]: v for n, v in changes.items() if n in FUZZY_PARAMETERS})
+        smc = replace(self.cal.smc, surface=surface)
+        gp_smc = replace(self.cal.gp_smc, smc=smc)
+        self._bind(replace(self.cal, smc=smc, gp_smc=gp_smc, fuzzy=fuzzy))

@@ -18,6 +18,7 @@ lateness; one longer than a control period is an overrun (the plant could not us
 
 from __future__ import annotations
 
+import copy
 import logging
 import time
 from collections.abc import Callable
@@ -25,9 +26,15 @@ from typing import Any
 
 import can
 
+from ecu_node.diag.fault_memory import FaultContext
+from ecu_node.diag.live import LiveValues
+from ecu_node.diag.wiring import LoopDiagnostics
 from ecu_node.ecu import Ecu
+from ecu_node.mode_manager import Mode
 from ecu_node.protocol import EcuProtocol
-from ecu_node.safety import EcuGuard, StepClock, StepPhase
+from ecu_node.safety import EcuGuard, StepClock, StepPhase, resync_mode
+from hevhil.canio.own_frames import another_bench
+from hevhil.console import plural
 from hevhil.errors import ConfigError
 from hevhil.protocol.codec import Decoder
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
@@ -46,6 +53,7 @@ from hevhil.runtime.nodes import (
     safe_command,
 )
 from hevhil.runtime.stop import request
+from hevhil.runtime.warm_up import codec_first_calls, prepare
 from hevhil.runtime.watch import OverrunWatch, ReceiveWatch, timed_out
 
 log = logging.getLogger(__name__)
@@ -59,6 +67,8 @@ SAFE_ACTION = "safe state: zero torque, clutch open, PlantDataInvalid set"
 SILENT_ACTION = ("nothing to answer: the plant's own timeout takes it to its safe state; the "
                  "ECU answers in its safe state until the plant's data is valid again")
 LATE_ANSWERS = "the commands went out a control period or more after their trigger"
+LISTEN_CYCLES = 10  # PLANT_Speeds cycles heard out before the first heartbeat
+NO_DEADLINE_NS = 2**62  # a lockstep answer's "period": none is ever late by it
 
 
 class EcuNode:
@@ -71,9 +81,14 @@ class EcuNode:
         self._clock = clock  # the receiver's clock in realtime (injected by tests)
         config, dbc = started.config, started.dbc
         self.loop = started.timing
-        self.ecu = Ecu(config, EcuProtocol.from_dbc(dbc), case)
+        self._ecu_build = (config, EcuProtocol.from_dbc(dbc), case)  # an ECUReset builds anew
+        self.ecu = Ecu(*self._ecu_build)
         self.ecu.warm_up()  # the compiled step loaded before the first frame, not in it
         self.case_code = dbc.case_code(case)
+        self.slipping = dbc.code("ClutchState", "SLIPPING")
+        self.diag: LoopDiagnostics | None = None  # `diagnose()`: the UDS server in the loop
+        self.ecu_resets = 0
+        self._p99_us = 0.0  # the lateness p99 as the fault monitors last took it
         self.guard = EcuGuard(self.ecu, safe_command(dbc), dbc.code("ClutchState", "LOCKED"))
         self.events = started.events
         self.events.sim_time = self._event_time
@@ -92,6 +107,7 @@ class EcuNode:
         self.phase = StepPhase(dbc.step_modulo, dbc.control_steps("PLANT_Heartbeat"),
                                dbc.control_period_ns)
         self.clock = StepClock(self.phase, synchronised=not rejoin, realtime=realtime)
+        self.rejoin = rejoin
         self.realtime = realtime
         self.tx = Transmitter(started, NODE)
         self.rx = Decoder(dbc, NODE, start_ns=self._clock() if realtime else 0)
@@ -109,7 +125,8 @@ class EcuNode:
         self.peer_timeout_s, self.silence_timeout_s = peer_timeout_s, silence_timeout_s
         self.seen: dict[str, float] = {}
         self.k = -1  # last control step answered, unwrapped
-        self.timing = LatenessStats(self.loop.control_ns)
+        # lockstep has no deadline: the response times are kept, no answer is an overrun
+        self.timing = LatenessStats(self.loop.control_ns if realtime else NO_DEADLINE_NS)
         self.t0_ns = self._clock()
         self.now_ns = 0
         self.stop = request()
@@ -118,6 +135,7 @@ class EcuNode:
         self.sent_before_last: dict[str, int] | None = None  # ... before its last step came
         self._silence_told = False
         self._safe_since = 0.0
+        self.warm_up: str | None = None  # what the real-time warm-up did (None: lockstep)
         lap_steps = round(cycle.lap_s / (self.loop.control_ns / 1e9))
         self.laps = Laps("ecu", cycle.lap_s, lap_steps, 1, log)
         self._lap_marks = (0, 0)  # safe-state entries and events when the lap began
@@ -125,18 +143,50 @@ class EcuNode:
             self.events.emit(Kind.RESTART, "ECU", "rejoining a run under way (--rejoin)",
                              "safe state until two PLANT_Heartbeats give the step count")
 
+    def diagnose(self, diag: LoopDiagnostics) -> None:
+        """Serve UDS from this loop: calibration at step boundaries, live values and one
+        request after each command, fault monitors at ECU_Status's cycle, ECUReset."""
+        self.diag = diag
+
     def run(self, n_control: int) -> None:
         """Answer the plant until its last step, or fail when it goes silent too early."""
         period = self.phase.period
         if not self.clock.synchronised and n_control > period:
             raise ConfigError(f"--rejoin: the heartbeat phase fixes the step only within "
                               f"{period * self.loop.control_ns / 1e9:g} s; this run has "
-                              f"{n_control} steps")
+                              f"{plural(n_control, 'step')}")
         self.laps.laps = max(1, -(-n_control // self.laps.steps_per_lap))
+        if self.realtime:  # before the first heartbeat, which starts the plant's clock
+            self.warm_up = prepare(self._first_calls)
+            log.info("%s", self.warm_up)
         with self.wall:
             self._answer(n_control)
 
+    def _first_calls(self) -> None:
+        """The warm-up's calls: the codec's, then a control step on a copy of the ECU and its
+        guard fed the decoded zeros (the run's own ECU and codecs are untouched)."""
+        seen = codec_first_calls(self.io.dbc, NODE)
+        copy.deepcopy(self.guard).step(seen, True, False, 0.0)
+
+    def _listen_before_announcing(self) -> None:
+        """A plant's frames before this ECU's first heartbeat are a run already under way (a
+        new plant waits silently for that heartbeat): another bench, unless --rejoin."""
+        plant_ids = {m.frame_id: m.name for m in self.io.dbc.sent_by("PLANT")}
+        deadline = time.monotonic() + LISTEN_CYCLES * self.io.dbc.cycle_ns(SPEEDS) / 1e9
+        while (remaining := deadline - time.monotonic()) > 0:
+            item = self.io.inbox.get(remaining)
+            if item is None:
+                continue
+            if item[1].arbitration_id in plant_ids:
+                raise another_bench(
+                    f"a {plant_ids[item[1].arbitration_id]} before this ECU "
+                    "announced itself, from a plant already running", self.io.bus_where,
+                    "; or, to take over that run's plant, start the ECU with --rejoin")
+            self.handle(*item)
+
     def _answer(self, n_control: int) -> None:
+        if not self.rejoin:
+            self._listen_before_announcing()
         last_heard = time.monotonic()
         while self.k < n_control - 1:
             if self.k == n_control - 2:  # the next PLANT_Speeds is the last: count from here
@@ -181,6 +231,8 @@ class EcuNode:
         silence, told."""
         self._poll_watch()
         self._idle_silence()
+        if self.diag is not None and self.diag.idle():
+            self._reset_ecu(self._event_time())
 
     def _idle_silence(self) -> None:
         """Realtime, no frame for a poll: say once that the plant's data timed out (its
@@ -263,6 +315,8 @@ class EcuNode:
         valid = all(self.rx.valid(n, now_ns) for n in self.ids.values())
         # t as the in-process harness computes it, to the last bit: mode timers compare to it.
         t = self.loop.step_time(max(self.k, 0))
+        if self.diag is not None:
+            self.diag.apply_pending()  # a step boundary: writes queued since the last step
         usable = self.guard.usable
         command = self.guard.step(self.seen, valid and k is not None, self.identity.mismatch, t)
         if self.guard.usable != usable and (self.guard.safe_entries or self.guard.resyncs):
@@ -276,6 +330,50 @@ class EcuNode:
             self._close_lap(t)
         if not self.realtime:
             self._cyclic_frames(self.k * self.loop.control_ns)
+        if self.diag is not None and self.diag.after_step(self._live(t)):
+            self._reset_ecu(t)
+
+    def _live(self, t: float) -> LiveValues:
+        """The step as the diagnostic server reads it (0x22), one frozen record."""
+        ecu = self.ecu
+        kp, ki = ecu.fuzzy_gains
+        slipping = ecu.mode == Mode.CLUTCH_SLIP or \
+            int(self.seen.get("ClutchState", -1)) == self.slipping
+        return LiveValues(t, self.case_code, int(ecu.mode),
+                          float(self.seen.get("VehicleSpeed", 0.0)), ecu.sliding_surface, kp, ki,
+                          self._p99_us, self.timing.overruns, slipping)
+
+    def _reset_ecu(self, t: float | None) -> None:
+        """A UDS ECUReset answered: the ECU logic (controllers, mode manager, driver) built
+        anew from the configuration; it re-joins the running plant in the mode the plant's
+        data calls for. The fault memory, the security state and the bus stay."""
+        assert self.diag is not None
+        self.ecu = self.guard.ecu = Ecu(*self._ecu_build)
+        self.ecu_resets += 1
+        if self.guard.usable and t is not None:
+            mode = resync_mode(self.ecu, self.seen, t, self.guard.clutch_locked)
+            action = f"controllers rebuilt from the configuration, resuming in {mode.name}"
+        else:
+            action = ("controllers rebuilt from the configuration; the safe state until the "
+                      "plant's data is valid")
+        self.diag.restarted()
+        self.events.emit(Kind.RESTART, "ECU", f"logic restarted by a UDS ECUReset "
+                         f"({self.diag.reset_name})", action, t_s=t)
+
+    def _monitor(self) -> None:
+        """The fault monitors on the receivers' state (at ECU_Status's cycle, once the plant
+        was heard: waiting for it at start-up is no fault)."""
+        if self.diag is None or self.k < 0:
+            return
+        self._p99_us = self.timing.binned_percentile_ns(99) / 1e3
+        now = self._receiver_now()
+        safe = not self.guard.usable and self.guard.safe_entries > 0
+        t = self._event_time() or 0.0
+        context = FaultContext(t, int(self.ecu.mode), float(self.seen.get("VehicleSpeed", 0.0)))
+        mismatch = None if self.identity.peer_hash is None else self.identity.mismatch
+        self.diag.monitor(context, self.rx.states, now, safe, self.guard.safe_entries,
+                          mismatch, self.timing.overruns, self.k,
+                          self._why_safe(now)[0] if safe else None)
 
     def _guard_changed(self, t: float, now_ns: int) -> None:
         """The safe state entered or left (not at start-up): one event, why and what now."""
@@ -329,6 +427,7 @@ class EcuNode:
             status = {"Case": self.case_code, "SlidingVariable": 0.0, "EngineSpeedTarget": 0.0,
                       **self.guard.status(), "Overruns": self.timing.overruns}
             self.tx.send("ECU_Status", status)
+            self._monitor()
         if self.heartbeat_due.due(clock_ns):
             self._send_heartbeat()
 
@@ -341,7 +440,9 @@ class EcuNode:
 
     def summary(self, clock: str, case: str) -> dict[str, Any]:
         timing: dict[str, Any] = dict(self.timing.summary())
-        timing.update(response_p99_us=timing["lateness_p99_us"], wall_s=self.wall.seconds())
+        timing.update(response_p99_us=timing["lateness_p99_us"], wall_s=self.wall.seconds(),
+                      paced=self.realtime, period_us=self.loop.control_ns / 1e3,
+                      warm_up=self.warm_up)
         return {"node": "ecu", "clock": clock, "case": case, "control_steps": self.k + 1,
                 "wall_s": self.wall.seconds(), "timing": timing,
                 "ended_in_safe_state": self.ended_in_safe_state, "laps": self.laps.summary(),
@@ -355,4 +456,6 @@ class EcuNode:
                            "synchronised": self.clock.synchronised,
                            "dbc_identity": self.identity.summary()},
                 "faults": {**self.hook.counts, "by_message": self.hook.by_message}
-                if self.hook else None}
+                if self.hook else None,
+                "diagnostics": None if self.diag is None else
+                {**self.diag.summary(), "ecu_resets": self.ecu_resets}}

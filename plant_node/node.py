@@ -18,11 +18,13 @@ ECU_Heartbeat whose DbcHash differs from ours (DbcIdentity) makes it refuse at o
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import time
 from typing import Any
 
+from hevhil.canio.own_frames import another_bench
 from hevhil.protocol.codec import Decoder
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
 from hevhil.runtime import metrics
@@ -42,6 +44,7 @@ from hevhil.runtime.nodes import (
 )
 from hevhil.runtime.stop import WAIT_SLICE_S, request
 from hevhil.runtime.trace import Trace
+from hevhil.runtime.warm_up import codec_first_calls, prepare
 from hevhil.runtime.watch import OverrunWatch, ReceiveWatch
 from plant_node.plant import Plant
 from plant_node.safety import CommandGuard, GuardState
@@ -99,6 +102,7 @@ class PlantNode:
         self.now_ns = 0  # receiver time of the last step: simulated (lockstep) or monotonic
         self._safe_since = 0.0
         self._before_start: Decoder | None = None
+        self.warm_up: str | None = None  # what the real-time warm-up did (None: lockstep)
         self._receiver(0)
 
     @property
@@ -131,6 +135,8 @@ class PlantNode:
     def run_realtime(self, n_control: int, pacer: Pacer | None = None) -> None:
         """Paced plant steps for `n_control` control steps (`pacer`: the 1 ms one, or a
         benchmark's instrumented one)."""
+        self.warm_up = prepare(self._first_calls)
+        log.info("%s", self.warm_up)
         self.await_peer()
         pacer = pacer or Pacer(self.loop.plant_ns)
         self.timing = pacer.stats
@@ -157,8 +163,18 @@ class PlantNode:
             self.overruns.poll(self.timing.overruns, now_ns, t)
 
     # -- start-up -----------------------------------------------------------------------
+    def _first_calls(self) -> None:
+        """The warm-up's calls: the codec's, then a step and the cyclic frames' values on a
+        copy of the plant (the run's own plant, codecs and trace are untouched)."""
+        codec_first_calls(self.io.dbc, NODE)
+        plant = copy.deepcopy(self.plant)
+        plant.step(self.guard.safe, self.loop.plant_dt, slope=self.slope)
+        Trace().record(plant.t, self.cycle.speed_kmh(plant.t), plant.measurements(),
+                       self.guard.safe)
+
     def await_peer(self) -> None:
-        """Wait for the ECU's heartbeat, so step 0 is not sent before anyone listens."""
+        """Wait for the ECU's heartbeat, so step 0 is not sent before anyone listens; an
+        ECU_Command meanwhile is another bench's (an ECU answers only PLANT_Speeds)."""
         probe = self._before_start = Decoder(self.io.dbc, NODE, start_ns=time.monotonic_ns())
         heartbeat_id = self.io.dbc.message("ECU_Heartbeat").frame_id
         deadline = time.monotonic() + self.peer_timeout_s
@@ -168,6 +184,9 @@ class PlantNode:
             if item is None:
                 continue
             arrived, msg = item
+            if msg.arbitration_id == self.command_id:  # we sent no step: it answers another
+                raise another_bench("an ECU_Command before this plant sent its first step, "
+                                    "answering another plant", self.io.bus_where)
             if probe.decode(msg, arrived) is not None and msg.arbitration_id == heartbeat_id:
                 self.identity.check(probe.last.get("ECU_Heartbeat"))
                 return
@@ -302,10 +321,12 @@ class PlantNode:
             result["final"] = self.plant.measurements()
         timing: dict[str, Any] = dict(self.timing.summary())
         if not self.timing.count:  # lockstep: no deadlines, so no lateness to speak of
-            timing.update({k: None for k in timing if k.startswith("lateness")}, overruns=None)
+            timing.update({k: None for k in timing if k.startswith("lateness")}, overruns=None,
+                          overruns_first_s=None)
         wall_s = self.wall_s
         timing.update(steps=self.steps_done, paced=bool(self.timing.count), wall_s=wall_s,
-                      steps_per_s=self.steps_done / wall_s if wall_s > 0 else None)
+                      steps_per_s=self.steps_done / wall_s if wall_s > 0 else None,
+                      warm_up=self.warm_up)
         result["timing"] = timing
         result["safety"] = {**self.guard.summary(), "dbc_identity": self.identity.summary()}
         result["ended_in_safe_state"] = self.ended_in_safe_state

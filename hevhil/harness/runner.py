@@ -10,7 +10,8 @@ CAN_INTERFACE/CAN_CHANNEL, a udp_multicast run gets a free port of its own so pa
 one host cannot cross-talk.
 
 Its exit status is the nodes' (node_cli): 0 done, 3 done in a safe state (either node), 1 a
-node failed or died (the other is stopped), 2 bad input; SIGINT or SIGTERM stops both (SIGTERM
+node failed or died (the other is stopped), 2 bad input (also a node that found another
+bench on its bus, `hevhil.canio.own_frames`); SIGINT or SIGTERM stops both (SIGTERM
 to the group, SIGKILL after a grace period), prints the summary they wrote and exits 130 or
 143.
 """
@@ -31,12 +32,14 @@ from pathlib import Path
 from typing import Any
 
 from hevhil.canio import bus as hbus
+from hevhil.canio import live_runs
 from hevhil.canio.recording import add_log_argument
+from hevhil.console import plural
 from hevhil.harness.supervisor import Group, module_argv
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
-from hevhil.runtime import stop
-from hevhil.runtime.node_cli import EXIT_FAILED, EXIT_OK, EXIT_SAFE_STATE, seconds
-from hevhil.runtime.nodes import jsonable, timing_line
+from hevhil.runtime import metrics, stop
+from hevhil.runtime.node_cli import EXIT_FAILED, EXIT_OK, EXIT_SAFE_STATE, EXIT_USAGE, seconds
+from hevhil.runtime.nodes import PLANT_PERIOD_NS, jsonable, timing_line
 from hevhil.runtime.stop import Stopped
 
 NODES = ("ecu_node", "plant_node")  # in start order: the ECU first, it answers the plant
@@ -84,6 +87,13 @@ def run_bus_line(args: argparse.Namespace, port: int | None) -> str:
     return hbus.describe(config) + private
 
 
+def watch_line(args: argparse.Namespace, port: int | None) -> str:
+    """The commands that watch this run from another terminal, ready to paste."""
+    flags = live_runs.watch_flags(args, port)
+    return (f"watch it from another terminal: {live_runs.command('monitor', flags)}  (or: "
+            f"{live_runs.command('dump', flags, '--decode', '--count', '20')})")
+
+
 _RELAYED = threading.Lock()
 
 
@@ -102,8 +112,10 @@ def run(args: argparse.Namespace, tokens: Sequence[str], duration_s: float | Non
     port = private_port(args)
     node_argv = forwarded(tokens, port)
     log.info("%s", run_bus_line(args, port))
+    log.info("%s", watch_line(args, port))
     group = Group()
-    with stop.taken() as request, tempfile.TemporaryDirectory(prefix="hevhil-run-") as folder:
+    with stop.taken() as request, tempfile.TemporaryDirectory(prefix="hevhil-run-") as folder, \
+            live_runs.announced(args, port):
         summaries = {name: Path(folder) / f"{name}.json" for name in NODES}
         try:
             for name, path in summaries.items():
@@ -147,6 +159,8 @@ def _watch(group: Group, timeout_s: float, on_poll: Any) -> int:
         how = f"was killed by {signal.Signals(-code).name}" if code < 0 else \
             f"exited with status {code}"
         log.info("%s %s; stopping the other node", name, how)
+        if code == EXIT_USAGE:  # bad input a node found once running: another bench on the bus
+            return EXIT_USAGE
     else:
         log.info("timed out after %g s; stopping both nodes", timeout_s)
     return EXIT_FAILED
@@ -169,6 +183,7 @@ def combine(case: str, summaries: dict[str, dict[str, Any]]) -> dict[str, Any]:
             "plant_bus": plant.get("bus"), "ecu_bus": ecu.get("bus"),
             "plant_safety": plant.get("safety"), "ecu_safety": ecu.get("safety"),
             "plant_faults": plant.get("faults"), "ecu_faults": ecu.get("faults"),
+            "ecu_diagnostics": ecu.get("diagnostics"),
             "plant_laps": plant.get("laps"), "ecu_laps": ecu.get("laps"),
             "plant_steps": plant.get("plant_steps"), "ecu_control_steps": ecu.get("control_steps"),
             "ended_in_safe_state": {node: s.get("ended_in_safe_state")
@@ -196,14 +211,25 @@ def render(result: dict[str, Any]) -> str:
         lines.append(f"  {node} timing: {timing_line(result[f'{node}_timing'])}")
         entries = (result.get(f"{node}_safety") or {}).get("safe_entries")
         if entries:
-            lines.append(f"  {node} safety: entered its safe state {entries} time(s)")
+            lines.append(f"  {node} safety: entered its safe state "
+                         f"{plural(entries, 'time')}")
             went_safe = True
         if (result.get("ended_in_safe_state") or {}).get(node):
             lines.append(f"  {node} safety: ENDED IN ITS SAFE STATE")
+    if any(_missing(result.get(key)) for key in ("slip_start_s",)) and result.get("plant_steps"):
+        lines.append("  (" + metrics.no_slip_reason(
+            result["case"], result["plant_steps"] * PLANT_PERIOD_NS / 1e9) + ")")
+    fault_lines, faulted = _fault_lines(result)
+    lines.extend(fault_lines)
     lines.extend(_events_lines(result))
     lines.extend(_laps_lines(result))
     overran = any((result.get(f"{node}_timing") or {}).get("overruns") for node in ("plant", "ecu"))
-    if went_safe and overran and result.get("clock") == "realtime":
+    host_late = went_safe and overran and result.get("clock") == "realtime"
+    if went_safe and faulted:
+        also = "; with overruns too, some may be this host's timing" if host_late else ""
+        lines.append(f"  (the safe states follow the faults above{also}: the events say which "
+                     "message and when)")
+    elif host_late:
         period_ms = result["ecu_timing"]["period_us"] / 1000  # the ECU's: the control period
         lines.append(f"  (a node missed the other's frames for {TIMEOUT_CYCLES} cycles: this "
                      f"host did not keep the {period_ms:g} ms loop, see the overruns; --clock "
@@ -212,6 +238,45 @@ def render(result: dict[str, Any]) -> str:
     if status not in (None, EXIT_OK):
         lines.append(f"  exit status {status}")
     return "\n".join(lines)
+
+
+# What a receiver counts as a rejected frame, then what it counts beside (receiver.py)
+REJECTED = ("crc", "dlc", "range", "value_table", "repeated", "wrong_sequence")
+BESIDE = (("frames_lost", "frames lost"), ("timeout", "timeouts"))
+
+
+def _missing(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
+
+
+def _fault_lines(result: dict[str, Any]) -> tuple[list[str], bool]:
+    """Per node: the in-line faults it applied, and the frames it rejected per message and
+    kind (with frames lost, timeouts and junk datagrams): what a fault run did; and whether
+    there was a fault (an in-line one, a rejected frame), not only frames missed."""
+    lines, faulted = [], False
+    for node in ("plant", "ecu"):
+        faults = result.get(f"{node}_faults") or {}
+        by_message = faults.get("by_message") or {}
+        if by_message:
+            done = "; ".join(f"{name} " + ", ".join(f"{kind} {n}" for kind, n in kinds.items())
+                             for name, kinds in by_message.items())
+            lines.append(f"  {node} in-line faults: {done}")
+            faulted = True
+        bus = result.get(f"{node}_bus") or {}
+        told, rejected = [], False
+        for name, counts in (bus.get("messages") or {}).items():
+            rejected = rejected or any(counts.get(kind) for kind in REJECTED)
+            parts = [f"{kind} {counts[kind]}" for kind in REJECTED if counts.get(kind)]
+            parts += [f"{label} {counts[key]}" for key, label in BESIDE if counts.get(key)]
+            if parts:
+                told.append(f"{name} {', '.join(parts)}")
+        junk = [f"{kind} datagrams {n}" for kind, n in (bus.get("receive_errors") or {}).items()
+                if n]
+        if told or junk:
+            what = "rejected" if rejected or junk else "missed"  # lost frames, timeouts only
+            lines.append(f"  {node} {what}: {'; '.join(told + junk)}")
+            faulted = faulted or what == "rejected"
+    return lines, faulted
 
 
 def _events_lines(result: dict[str, Any]) -> list[str]:

@@ -29,9 +29,11 @@ import can
 
 from hevhil.canio import bus as hbus
 from hevhil.canio.inbox import BusReader
+from hevhil.canio.own_frames import OwnFrames
 from hevhil.canio.recording import Recorder, check_log_path, finish_sidecar, open_log
 from hevhil.config import Config, load_config
 from hevhil.config.paths import default_config_dir, shown
+from hevhil.console import plural
 from hevhil.errors import ConfigError, DbcError
 from hevhil.protocol.codec import Encoder
 from hevhil.protocol.dbc import Dbc, load_dbc
@@ -83,6 +85,11 @@ class LoopTiming:
         return k * self.steps_per_control * self.plant_dt
 
 
+def bus_where(description: str) -> str:
+    """A bus description without its note on filtering: where, for an error line."""
+    return description.split(" (")[0]
+
+
 @dataclass
 class Started:
     """A node's resources once start-up succeeded."""
@@ -101,6 +108,11 @@ class Started:
     @property
     def timing(self) -> LoopTiming:
         return LoopTiming.from_dbc(self.dbc)
+
+    @property
+    def bus_where(self) -> str:
+        return bus_where(self.bus_description)
+
 
     def close(self, ended: Mapping[str, Any] | None = None) -> None:
         """Close the bus and the log; the log's sidecar gets `ended` (how the run ended)."""
@@ -138,6 +150,8 @@ class Transmitter:
 
     def send(self, name: str, signals: Mapping[str, Any], step: int | None = None) -> None:
         frame = self.encoders[name].encode(signals, step)
+        if self.io.inbox.own is not None:
+            self.io.inbox.own.sent(frame)  # before it is sent: its copy may come back at once
         try:
             self.io.bus.send(frame)
         except can.CanError as exc:  # a full buffer or a bus gone down loses a frame, not the run
@@ -153,8 +167,8 @@ class Transmitter:
         if self.lost_in_outage:
             later = "; further send outages are only counted" if \
                 self.outages == SAID_OUTAGES else ""
-            self._say(Kind.SEND_RESUMED, name, f"sent again after {self.lost_in_outage} lost "
-                      f"frames{later}", failed=False)
+            self._say(Kind.SEND_RESUMED, name, f"sent again after "
+                      f"{plural(self.lost_in_outage, 'lost frame')}{later}", failed=False)
             self.lost_in_outage = 0
 
     def _say(self, kind: Kind, name: str, cause: str, action: str = "",
@@ -183,10 +197,15 @@ def start(args: argparse.Namespace, node: str) -> Started:
     run_laps(args, config, dbc, faults)
     log_path = check_log_path(args.log) if getattr(args, "log", None) else None
     priority = realtime_setup() if getattr(args, "clock", None) == "realtime" else None
-    bus, description = hbus.open_bus(args, [m.frame_id for m in dbc.received_by(node)])
+    # its own heartbeat too: one it did not send is another bench on this bus (OwnFrames)
+    own_ids = {m.frame_id: m.name for m in dbc.sent_by(node) if m.name.endswith("_Heartbeat")}
+    bus, description = hbus.open_bus(args, [*(m.frame_id for m in dbc.received_by(node)),
+                                            *own_ids])
     recorder = None if log_path is None else open_log(
         log_path, case=args.case, config=config, dbc=dbc, bus=description, role=node.lower())
-    inbox = BusReader(bus, [] if recorder is None else [recorder])
+    own = OwnFrames(own_ids, hbus.resolve(args)["interface"] == "udp_multicast", node,
+                    bus_where(description))
+    inbox = BusReader(bus, [] if recorder is None else [recorder], own)
     log.info("bus %s", description)
     if priority is not None:
         log.info("%s", priority)
@@ -361,10 +380,22 @@ def run_to_summary(started: Started, loop: Callable[[], None],
 
 
 def timing_line(t: Mapping[str, Any]) -> str:
-    """'N steps, lateness p50/p99/max, overruns' (or the rate when nothing was paced)."""
+    """'N steps, lateness p50/p99/max, overruns' (the ECU's: response times; the rate when
+    nothing was paced)."""
     if t.get("lateness_p50_us") is None:
         rate = t.get("steps_per_s")
-        return f"{t['steps']} steps, not paced (lockstep), {rate or 0:.0f} steps/s"
-    return (f"{t['steps']} steps, lateness p50 {t['lateness_p50_us']:.0f} us, "
+        return f"{plural(t['steps'], 'step')}, not paced (lockstep), {rate or 0:.0f} steps/s"
+    if t.get("paced") is False:  # a lockstep ECU: how fast it answered, against no deadline
+        return (f"{plural(t['steps'], 'step')}, response p50 {t['lateness_p50_us']:.0f} us, "
+                f"p99 {t['lateness_p99_us']:.0f} us, max {t['lateness_max_us']:.0f} us "
+                "(lockstep: no deadline, so no overruns)")
+    what = "response" if "response_p99_us" in t else "lateness"  # the ECU's is its answers'
+    return (f"{plural(t['steps'], 'step')}, {what} p50 {t['lateness_p50_us']:.0f} us, "
             f"p99 {t['lateness_p99_us']:.0f} us, max {t['lateness_max_us']:.0f} us, "
-            f"overruns {t['overruns']}")
+            f"overruns {t['overruns']}{_first_second(t)}")
+
+
+def _first_second(t: Mapping[str, Any]) -> str:
+    """' (96 in the first second)': start-up's share of the overruns, when it has one."""
+    first = t.get("overruns_first_s")
+    return f" ({first} in the first second)" if first and t.get("overruns") else ""

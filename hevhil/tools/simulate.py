@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -14,6 +15,7 @@ from hevhil.analysis.paper import CASE_NAMES, METRIC_COLUMNS, TABLE5
 from hevhil.config import load_config
 from hevhil.harness.simulate import simulate
 from hevhil.protocol.dbc import load_dbc
+from hevhil.runtime import metrics
 from hevhil.runtime.drive_cycle import check_laps
 from hevhil.runtime.node_cli import DEFAULT_CASE, shipped_cases
 
@@ -49,16 +51,37 @@ def run_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def no_slip_note(results: Sequence[dict[str, Any]]) -> str | None:
+    """Why a row shows n/a: the cases whose run ended before the clutch slipped."""
+    empty = [r for r in results if _missing(r.get("slip_start_s"))]
+    if not empty:
+        return None
+    ends = [r["t_end_s"] for r in empty if r.get("t_end_s") is not None]
+    return metrics.no_slip_reason(", ".join(r["case"] for r in empty),
+                                  max(ends) if ends else None)
+
+
+def _missing(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
+
+
+def _ours(value: Any, spec: str) -> str:
+    return "n/a" if _missing(value) else format(value, spec)
+
+
 def comparison_table(results: Sequence[dict[str, Any]]) -> Table:
-    """Our metrics beside the paper's Table 5, one row per case."""
-    table = Table(title="hevhil vs. the paper's Table 5 (ours / paper)")
+    """Our metrics beside the paper's Table 5, one row per case; a case with no slip phase
+    reads n/a, and the caption says why."""
+    table = Table(title="hevhil vs. the paper's Table 5 (ours / paper)",
+                  caption=no_slip_note(results), caption_justify="left")
     table.add_column("case")
     for _, title in METRIC_COLUMNS:
         table.add_column(title, justify="right")
     table.add_column("slip (s)", justify="right")
     for result in results:
         paper = TABLE5[result["case"]]
-        cells = [f"{result[key]:.3g} / {paper[key]:.4g}" for key, _ in METRIC_COLUMNS]
-        slip = f"{result['slip_start_s']:.2f}-{result['slip_end_s']:.2f}"
+        cells = [f"{_ours(result[key], '.3g')} / {paper[key]:.4g}" for key, _ in METRIC_COLUMNS]
+        slip = "n/a" if _missing(result["slip_start_s"]) else \
+            f"{result['slip_start_s']:.2f}-{result['slip_end_s']:.2f}"
         table.add_row(f"{result['case']} ({CASE_NAMES[result['case']]})", *cells, slip)
     return table

@@ -26,6 +26,28 @@ def test_early_start_counts_as_zero_lateness() -> None:
     assert stats.summary()["lateness_p50_us"] == 0.0
 
 
+def test_a_host_that_makes_steps_seconds_late_holds_a_bounded_number_of_bins() -> None:
+    # An hour on a loaded host: steps up to 2.4 s late, every microsecond a different value.
+    stats = LatenessStats(MS, keep=1000)
+    late_us = [(k * 7919) % 2_400_000 for k in range(300_000)]  # spread over 0..2.4 s
+    for k, us in enumerate(late_us):
+        stats.record(k * MS, k * MS + us * 1000)
+    assert stats.bins_held < 12_000  # 1 us bins alone would hold about 300,000
+    ordered = sorted(late_us)
+    for q in (50, 99):
+        exact_us = ordered[-(-len(ordered) * q // 100) - 1]
+        assert 0.99 * exact_us <= stats.percentile_ns(q) / 1000 <= exact_us  # within 1 %
+    window = stats.close_window()
+    assert window["steps"] == 300_000 and window["lateness_max_us"] == max(late_us)
+
+
+def test_below_10_ms_the_bins_keep_the_microsecond() -> None:
+    stats = LatenessStats(MS, keep=10)
+    for k, us in enumerate(range(0, 10_000, 3)):
+        stats.record(k * MS, k * MS + us * 1000 + 999)  # the ns below the us are dropped
+    assert stats.percentile_ns(50) == 4_998_000 and stats.percentile_ns(100) == 9_999_000
+
+
 def test_empty_stats_are_zero() -> None:
     assert LatenessStats(MS).summary()["lateness_p99_us"] == 0.0
 
@@ -82,3 +104,19 @@ def test_realtime_setup_reports_in_one_line() -> None:
     assert child.wait(30) == 0, child.tail()
     (line,) = child.lines
     assert "SCHED_FIFO" in line and "timer slack" in line
+
+
+def test_overruns_in_the_first_second_are_counted_apart() -> None:
+    from hevhil.runtime.clock import LatenessStats
+    from hevhil.runtime.nodes import timing_line
+
+    stats = LatenessStats(period_ns=1_000_000)
+    for k in range(3000):  # steps 0-999 are the first second; 3 late there, 2 later
+        late = k in (0, 1, 2, 1500, 2500)
+        stats.record(k * 1_000_000, k * 1_000_000 + (2_000_000 if late else 10_000))
+    figures = stats.summary()
+    assert figures["overruns"] == 5 and figures["overruns_first_s"] == 3
+    assert timing_line(figures).endswith("overruns 5 (3 in the first second)")
+    clean = LatenessStats(period_ns=1_000_000)
+    clean.record(0, 10_000)
+    assert timing_line(clean.summary()).endswith("overruns 0")

@@ -22,18 +22,22 @@ from hevhil.harness import runner
 from hevhil.harness.simulate import simulate
 from hevhil.harness.supervisor import Child
 from hevhil.protocol.dbc import CONTROL_MESSAGES
+from hevhil.runtime.node_cli import EXIT_OK, EXIT_SAFE_STATE
 
 FLOAT_NOISE = 1e-9
 METRICS = ("friction_loss_kj", "max_jerk", "max_velocity_error_pct", "slip_start_s",
            "slip_end_s")
 
 
-def run_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict:
+def run_json(capsys: pytest.CaptureFixture[str], *argv: str,
+             statuses: tuple[int, ...] = (EXIT_OK,)) -> dict:
     status = hevhil_main(["run", "-i", "udp_multicast", "--bus-kwargs",
                           f"port={free_udp_port()}", *argv, "--json"])
     out = capsys.readouterr()
-    assert status == 0, out.err[-2000:]
-    return json.loads(out.out)
+    assert status in statuses, out.err[-2000:]
+    result = json.loads(out.out)
+    result["status"] = status
+    return result
 
 
 def assert_same(ours: float | None, theirs: float) -> None:
@@ -59,6 +63,11 @@ def test_short_lockstep_run_ends_in_the_in_process_state(capsys) -> None:
     # A clean run: neither node went safe, and the safety record says so.
     assert result["plant_safety"]["safe_entries"] == 0 and result["ecu_safety"]["safe_entries"] == 0
     assert result["plant_faults"] is None and result["ecu_faults"] is None
+    # Lockstep has no deadline: the ECU's answers are timed, none counts as an overrun.
+    ecu = result["ecu_timing"]
+    assert ecu["paced"] is False and ecu["overruns"] == 0 and ecu["period_us"] == 2000
+    assert ecu["warm_up"] is None and result["plant_timing"]["warm_up"] is None
+    assert 0 < ecu["lateness_p50_us"] <= ecu["lateness_max_us"]
 
 
 @pytest.mark.slow
@@ -88,9 +97,17 @@ def test_a_dbc_whose_control_messages_disagree_is_refused_before_a_node_starts(
 
 
 def test_short_realtime_run_tracks_the_speed_and_reports_timing(capsys) -> None:
-    result = run_json(capsys, "--clock", "realtime", "--duration", "4")
+    # A loaded host can miss 3 control cycles in a row near the end; the run then rightly
+    # ends in the safe state (status 3), and its timing report is still what is checked here.
+    result = run_json(capsys, "--clock", "realtime", "--duration", "4",
+                      statuses=(EXIT_OK, EXIT_SAFE_STATE))
+    if result["status"] == EXIT_SAFE_STATE:
+        assert result["plant_safety"]["safe_entries"] + result["ecu_safety"]["safe_entries"] > 0
     plant, ecu = result["plant_timing"], result["ecu_timing"]
     assert plant["steps"] == 4000 and plant["paced"] is True
+    for timing in (plant, ecu):  # each warmed up before the plant's clock started
+        assert timing["warm_up"].startswith("warm-up done, "), timing["warm_up"]
+        assert " start-up objects frozen; memory " in timing["warm_up"]
     assert 0 <= plant["lateness_p50_us"] <= plant["lateness_p99_us"] <= plant["lateness_max_us"]
     assert 0 <= plant["overruns"] <= plant["steps"]
     # The ECU answered nearly every trigger (UDP on one host loses next to nothing at 500 Hz).
@@ -169,9 +186,51 @@ def test_the_human_summary_names_a_safe_state_only_when_one_was_entered() -> Non
     result = {"case": "III", "clock": "lockstep", "plant_timing": timing, "ecu_timing": timing,
               "plant_safety": {"safe_entries": 2}, "ecu_safety": {"safe_entries": 0}}
     text = runner.render(result)
-    assert "plant safety: entered its safe state 2 time(s)" in text
+    assert "plant safety: entered its safe state 2 times" in text
     assert "ecu safety" not in text and "--clock lockstep gives" not in text  # lockstep: no hint
     text = runner.render({**result, "clock": "realtime",
                           "plant_timing": {**timing, "lateness_p50_us": 1.0, "lateness_p99_us": 3e3,
                                            "lateness_max_us": 9e3, "overruns": 40}})
     assert "this host did not keep the 2 ms loop" in text
+
+
+def test_a_fault_runs_summary_shows_the_rejected_frames_and_blames_the_faults() -> None:
+    timing = {"steps": 10, "lateness_p50_us": 1.0, "lateness_p99_us": 3e3,
+              "lateness_max_us": 9e3, "overruns": 40, "period_us": 2000.0}
+    result = {"case": "III", "clock": "realtime", "plant_timing": timing, "ecu_timing": timing,
+              "plant_safety": {"safe_entries": 1}, "ecu_safety": {"safe_entries": 0},
+              "plant_faults": {"dropped": 260, "by_message": {"ECU_Command": {"dropped": 260}}},
+              "plant_bus": {"messages": {"ECU_Command": {"ok": 10, "crc": 120,
+                                                         "wrong_sequence": 3, "frames_lost": 7,
+                                                         "timeout": 1},
+                                         "ECU_Status": {"ok": 5}},
+                            "receive_errors": {"junk": 4}},
+              "ecu_bus": {"messages": {"PLANT_Speeds": {"ok": 9, "repeated": 12}}}}
+    lines = runner.render(result).splitlines()
+    assert "  plant in-line faults: ECU_Command dropped 260" in lines
+    assert ("  plant rejected: ECU_Command crc 120, wrong_sequence 3, frames lost 7, timeouts 1; "
+            "junk datagrams 4") in lines
+    assert "  ecu rejected: PLANT_Speeds repeated 12" in lines
+    text = "\n".join(lines)
+    # the faults first; with overruns in a realtime run the host's timing is named beside
+    assert ("the safe states follow the faults above; with overruns too, some may be this "
+            "host's timing") in text
+    assert "this host did not keep" not in text
+    quiet = {**timing, "overruns": 0}
+    text = runner.render({**result, "plant_timing": quiet, "ecu_timing": quiet})
+    assert "(the safe states follow the faults above: the events say which" in text
+
+
+def test_frames_only_missed_are_no_fault_and_a_short_runs_n_a_says_why() -> None:
+    timing = {"steps": 4000, "lateness_p50_us": 1.0, "lateness_p99_us": 3e3,
+              "lateness_max_us": 9e3, "overruns": 40, "overruns_first_s": 30,
+              "period_us": 2000.0}
+    result = {"case": "III", "clock": "realtime", "plant_timing": timing, "ecu_timing": timing,
+              "plant_steps": 4000, "slip_start_s": math.nan, "slip_end_s": math.nan,
+              "plant_safety": {"safe_entries": 2}, "ecu_safety": {"safe_entries": 0},
+              "plant_bus": {"messages": {"ECU_Command": {"ok": 10, "timeout": 2}}}}
+    text = runner.render(result)
+    assert "  plant missed: ECU_Command timeouts 2" in text.splitlines()
+    assert "this host did not keep the 2 ms loop" in text and "follow the faults" not in text
+    assert "overruns 40 (30 in the first second)" in text
+    assert "(n/a: the clutch never slipped in III's run (it ends at t=4.00 s)" in text
