@@ -43,7 +43,7 @@ from hevhil.runtime.drive_cycle import DriveCycle
 from hevhil.runtime.events import Kind
 from hevhil.runtime.fault_plan import FaultHook
 from hevhil.runtime.laps import Laps
-from hevhil.runtime.node_cli import PeerLost
+from hevhil.runtime.node_cli import COLD_START_HINT, PeerLost
 from hevhil.runtime.nodes import (
     Cyclic,
     DbcIdentity,
@@ -204,7 +204,8 @@ class EcuNode:
             silent = time.monotonic() - last_heard
             if self.k < 0 and silent > self.peer_timeout_s:
                 raise PeerLost(f"no plant frame within {self.peer_timeout_s:g} s on "
-                               f"{self.io.bus_description}: is plant_node running?")
+                               f"{self.io.bus_description}: is plant_node running? "
+                               f"({COLD_START_HINT})")
             if self.k >= 0 and silent > self.silence_timeout_s \
                     and self.k >= n_control - 1 - MISSING_END_STEPS:
                 return  # the plant finished; its last few frames did not reach us

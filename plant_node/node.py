@@ -33,7 +33,7 @@ from hevhil.runtime.drive_cycle import DriveCycle
 from hevhil.runtime.events import Kind
 from hevhil.runtime.fault_plan import FaultHook
 from hevhil.runtime.laps import Laps
-from hevhil.runtime.node_cli import PeerLost
+from hevhil.runtime.node_cli import COLD_START_HINT, PeerLost
 from hevhil.runtime.nodes import (
     Cyclic,
     DbcIdentity,
@@ -191,7 +191,8 @@ class PlantNode:
                 self.identity.check(probe.last.get("ECU_Heartbeat"))
                 return
         raise PeerLost(f"no ECU_Heartbeat within {self.peer_timeout_s:g} s on "
-                       f"{self.io.bus_description}: is ecu_node running on the same bus?")
+                       f"{self.io.bus_description}: is ecu_node running on the same bus? "
+                       f"({COLD_START_HINT})")
 
     # -- frames -------------------------------------------------------------------------
     def _send_control(self, j: int) -> None:

@@ -36,6 +36,7 @@ from hevhil.canio import live_runs
 from hevhil.canio.recording import add_log_argument
 from hevhil.console import plural
 from hevhil.harness.supervisor import Group, module_argv
+from hevhil.harness.warm import warm_up_saying
 from hevhil.protocol.receiver import TIMEOUT_CYCLES
 from hevhil.runtime import metrics, stop
 from hevhil.runtime.node_cli import EXIT_FAILED, EXIT_OK, EXIT_SAFE_STATE, EXIT_USAGE, seconds
@@ -113,6 +114,7 @@ def run(args: argparse.Namespace, tokens: Sequence[str], duration_s: float | Non
     node_argv = forwarded(tokens, port)
     log.info("%s", run_bus_line(args, port))
     log.info("%s", watch_line(args, port))
+    warm_up_saying(log.info)  # before the nodes, whose peer time-outs a compile would outlast
     group = Group()
     with stop.taken() as request, tempfile.TemporaryDirectory(prefix="hevhil-run-") as folder, \
             live_runs.announced(args, port):

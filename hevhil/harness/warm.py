@@ -10,7 +10,9 @@ the Docker image at build, the test suite once per session (tests/conftest.py).
 from __future__ import annotations
 
 import sys
+import threading
 import time
+from collections.abc import Callable
 
 from hevhil.compiled import cache_dir, jit_disabled
 from hevhil.config import Config, load_config
@@ -29,6 +31,21 @@ def warm_up(config: Config | None = None) -> float:
     for case in load_dbc().cases:
         simulate(config, case, duration_s=SHORT_S)
     return time.perf_counter() - started
+
+
+def warm_up_saying(say: Callable[[str], None], after_s: float = 1.5) -> float:
+    """`warm_up`, saying so when it compiles (takes over `after_s`): the first run after an
+    install or an edit to a kernel source would otherwise sit silent for tens of seconds."""
+    notice = threading.Timer(after_s, say, ["compiling the hot path's kernels (once: the next "
+                                            "runs load them from the cache) ..."])
+    notice.start()
+    try:
+        took = warm_up()
+    finally:
+        notice.cancel()
+    if took > after_s:
+        say(f"kernels compiled in {took:.0f} s")
+    return took
 
 
 def main() -> int:

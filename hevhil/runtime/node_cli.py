@@ -51,6 +51,11 @@ class PeerLost(BusError):
     """The other node went silent mid-run (exit status 1, not a usage error)."""
 
 
+# Said where a node gives up on a peer never heard: the peer may still be compiling.
+COLD_START_HINT = ("a node's first start after an install compiles its kernels for a while; "
+                   "python -m hevhil.harness.warm does that ahead")
+
+
 class OneLineParser(argparse.ArgumentParser):
     """argparse whose usage errors are one line (what and where) and exit status 2."""
 
