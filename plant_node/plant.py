@@ -71,13 +71,13 @@ class Plant:
         self.record = plant_record(self.p)
         self.st = initial_state(self.p, self.record, initial_speed_kmh)
         self._measured: dict[str, float] | None = None  # of the current state, once asked
+        self._t = 0.0  # the step's own count (the record's), kept here: read at every step
 
     # ---- public API ----------------------------------------------------------------
     @property
     def t(self) -> float:
         """Simulated time [s], counted as steps * dt (never accumulated)."""
-        s = self.st[0]
-        return float(s["t_base"] + s["k"] * s["dt"])
+        return self._t
 
     @property
     def unconverged_events(self) -> int:
@@ -94,10 +94,8 @@ class Plant:
         """Advance by dt [s] holding the commands; slope [rad], positive uphill."""
         if not dt > 0.0:
             raise ValueError(f"dt must be positive, got {dt!r}")
-        ignition, starter, engine, motor, force = (float(commands.get(name, 0.0))
-                                                   for name in COMMANDS)
-        cmd = (ignition, starter, engine, motor, force)
-        stepper.step(self.st, self.record, cmd, float(dt), float(slope))
+        cmd = tuple([float(commands.get(name, 0.0)) for name in COMMANDS])
+        self._t = float(stepper.step(self.st, self.record, cmd, float(dt), float(slope)))
         self._measured = None
 
     def warm_up(self) -> None:

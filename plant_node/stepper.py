@@ -209,8 +209,9 @@ def integrate(s: Any, p: Any, dt: float) -> None:
 
 @jit
 def step(st: np.ndarray, params: np.ndarray, cmd: tuple[float, float, float, float, float],
-         dt: float, slope: float) -> None:
-    """Advance the plant by dt [s] holding `cmd`; slope [rad], positive uphill."""
+         dt: float, slope: float) -> float:
+    """Advance the plant by dt [s] holding `cmd`; slope [rad], positive uphill. Returns the
+    time after the step, counted as steps * dt (never accumulated)."""
     s, p = st[0], params[0]
     starter, act_e, slope_before = s.starter, s.act_e, s.slope
     read_commands(s, p, cmd)
@@ -225,6 +226,7 @@ def step(st: np.ndarray, params: np.ndarray, cmd: tuple[float, float, float, flo
     if dt != s.dt:  # a new step size starts a new count from the current time
         s.t_base, s.k, s.dt = s.t_base + s.k * s.dt, 0.0, dt
     s.k += 1.0
+    return s.t_base + s.k * s.dt
 
 
 MEASURED = ("EngineSpeed", "MotorSpeed", "VehicleSpeed", "ClutchState", "ClutchTorque",

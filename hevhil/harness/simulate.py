@@ -23,7 +23,7 @@ from hevhil.config.vehicle import VehicleConfig
 from hevhil.harness.link import DirectLink, Link
 from hevhil.protocol.dbc import Dbc, load_dbc
 from hevhil.runtime import metrics
-from hevhil.runtime.drive_cycle import target_speed_kmh
+from hevhil.runtime.drive_cycle import DriveCycle
 from hevhil.runtime.nodes import LoopTiming
 from hevhil.runtime.trace import Trace
 from plant_node.plant import Plant
@@ -61,7 +61,7 @@ def simulate(config: Config, case: str, *, dbc: Dbc | None = None, quantise: boo
         link = Link(dbc) if quantise else DirectLink()
     slope = math.atan(scenario.slope_percent / 100.0)
     steps, dt = timing.steps_per_control, timing.plant_dt
-    trace = Trace()
+    trace, cycle = Trace(), DriveCycle(scenario.drive_cycle)
     n_control = timing.control_steps(scenario.duration_s if duration_s is None else duration_s)
     t_c_ecu = np.empty(n_control)  # the clutch torque the ECU's motor laws took, per step
     for k in range(n_control):
@@ -70,8 +70,8 @@ def simulate(config: Config, case: str, *, dbc: Dbc | None = None, quantise: boo
         t_c_ecu[k] = ecu.t_c
         for _ in range(steps):
             plant.step(commands, dt, slope=slope)
-            trace.record(plant.t, target_speed_kmh(scenario.drive_cycle, plant.t),
-                         plant.measurements(), commands)
+            t = plant.t
+            trace.record(t, cycle.speed_kmh(t), plant.measurements(), commands)
     arrays = trace.arrays()
     # The clutch torque the ECU's motor laws took at t_k, beside the plant's at t_k (the sample
     # the step's measurements came from), held to the next control step.

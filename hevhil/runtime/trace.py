@@ -7,6 +7,7 @@ metrics and the report see the same columns however the run was made.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping
 
 import numpy as np
@@ -29,26 +30,30 @@ COMMANDS = ("EngineTorqueReq", "MotorTorqueReq", "ClutchForceReq", "DriveMode")
 
 
 class Trace:
-    """Columns of floats, appended per step; `arrays()` hands them to numpy."""
+    """Rows of floats, appended per step; `arrays()` hands them to numpy as columns.
 
-    def __init__(self, extra: tuple[str, ...] = ()) -> None:
-        names = ("t", "v_target", *COLUMNS, *COMMANDS, *extra)
-        self._columns: dict[str, list[float]] = {name: [] for name in names}
+    A row is one tuple (a plant step's cost is a few microseconds now, so the recording must
+    be cheaper still); the units are converted once, on the whole column."""
+
+    def __init__(self) -> None:
+        self.names = ("t", "v_target", *COLUMNS, *COMMANDS)
+        self._measured = operator.itemgetter(*(signal for signal, _ in COLUMNS.values()))
+        self._factors = (KMH, *(factor for _, factor in COLUMNS.values()))
+        self._rows: list[tuple[float, ...]] = []
 
     def record(self, t: float, v_target_kmh: float, measurements: Mapping[str, float],
-               commands: Mapping[str, float], **extra: float) -> None:
-        cols = self._columns
-        cols["t"].append(t)
-        cols["v_target"].append(v_target_kmh * KMH)
-        for name, (signal, factor) in COLUMNS.items():
-            cols[name].append(float(measurements[signal]) * factor)
-        for name in COMMANDS:
-            cols[name].append(float(commands.get(name, 0.0)))
-        for name, value in extra.items():
-            cols[name].append(value)
+               commands: Mapping[str, float]) -> None:
+        get = commands.get
+        self._rows.append((t, v_target_kmh, *self._measured(measurements),
+                           *[get(name, 0.0) for name in COMMANDS]))
 
     def __len__(self) -> int:
-        return len(self._columns["t"])
+        return len(self._rows)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {name: np.asarray(values, dtype=float) for name, values in self._columns.items()}
+        table = np.array(self._rows, dtype=float).reshape(len(self._rows), len(self.names))
+        columns = {name: table[:, i].copy() for i, name in enumerate(self.names)}
+        for name, factor in zip(self.names[1:], self._factors, strict=False):
+            if factor != 1.0:
+                columns[name] *= factor
+        return columns
