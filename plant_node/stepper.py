@@ -208,7 +208,7 @@ def integrate(s: Any, p: Any, dt: float) -> None:
 
 
 @jit
-def step(st: np.ndarray, params: np.ndarray, cmd: tuple[float, float, float, float, float],
+def step(st: np.ndarray, params: np.ndarray, cmd: tuple[float, ...],
          dt: float, slope: float) -> float:
     """Advance the plant by dt [s] holding `cmd`; slope [rad], positive uphill. Returns the
     time after the step, counted as steps * dt (never accumulated)."""
