@@ -65,7 +65,7 @@ def inputs(s: Any, p: Any, t: float) -> Inputs:
 
 
 @jit
-def read_commands(s: Any, p: Any, cmd: tuple[float, float, float, float, float]) -> None:
+def read_commands(s: Any, p: Any, cmd: tuple[float, ...]) -> None:
     ignition, starter, engine, motor, force = cmd
     s.ignition = 1.0 if ignition != 0.0 else 0.0
     s.starter = 1.0 if starter != 0.0 else 0.0
