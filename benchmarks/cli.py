@@ -1,10 +1,10 @@
 """`python -m benchmarks [--quick] [--out DIR]`: every section, then bench.json and bench.md.
 
 Full run (the README's figures): 30 s per loop-lateness measurement (x 3 loops x 2 policies),
-a 30 s realtime HIL run, the 30 s scenario per case in process and in lockstep, compiled and
-again uncompiled (NUMBA_DISABLE_JIT=1, the figure before the compiled hot path), node start-up
-cold / warm / uncompiled, the sweep, and a realtime run with the dashboard off, on, off, on for
-10 s each.
+a 30 s realtime HIL run, the 30 s scenario per case in process and in lockstep, then the same
+by the pure-Python code before the compiled hot path (the git tag `pure-python`, or `--before
+REF`), node start-up cold / warm / uncompiled, the sweep, and a realtime run with the dashboard
+off, on, off, on for 10 s each.
 `--quick` (CI: proves the benchmarks still run, whole run well under a minute) shortens
 everything to fractions of a second and skips the sweep; its figures mean nothing.
 """
@@ -54,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", type=Path, default=Path("bench-results"), metavar="DIR",
                         help="where bench.json, bench.md and the logs go (default: %(default)s)")
     parser.add_argument("--cases", help="in-process cases, comma-separated (default: all)")
+    parser.add_argument("--before", default=baseline.BEFORE, metavar="REF",
+                        help="the git ref measured as the figures before (default: %(default)s)")
     console.add_verbosity_arguments(parser)
     return parser
 
@@ -69,7 +71,8 @@ def _step(name: str, fn, *args):
     return result
 
 
-def run(quick: bool, out: Path, cases: tuple[str, ...]) -> dict:
+def run(quick: bool, out: Path, cases: tuple[str, ...], before: str = baseline.BEFORE
+        ) -> dict:
     size = QUICK if quick else FULL
     out.mkdir(parents=True, exist_ok=True)
     config, dbc = load_config(default_config_dir()), load_dbc()
@@ -87,11 +90,10 @@ def run(quick: bool, out: Path, cases: tuple[str, ...]) -> dict:
     result["realtime"] = _step("realtime HIL run", hil.realtime, size["realtime_s"], out)
     result["lockstep"] = _step("lockstep HIL run", hil.lockstep,
                                size["lockstep_s"] or scenario_s, out)
-    result["uncompiled"] = (_step("the same uncompiled (NUMBA_DISABLE_JIT=1)",
-                                  baseline.measure, tuple(dict.fromkeys((*cases, "III"))),
-                                  scenario_s, size["lockstep_s"] or scenario_s,
-                                  out / "uncompiled") if not quick
-                            else {"skipped": "--quick"})
+    result["before"] = (_step(f"the same by the pure-Python code ({before})", baseline.measure,
+                              tuple(dict.fromkeys((*cases, "III"))), scenario_s,
+                              size["lockstep_s"] or scenario_s, out / "before", before)
+                        if not quick else {"skipped": "--quick"})
     result["startup"] = _step("node start-up", startup.run, out, size["startup"])
     result["sweep"] = (_step("sweep", sweep_bench.run, out) if size["sweep"]
                        else {"skipped": "--quick"})
@@ -124,7 +126,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     known = load_dbc().cases
     cases = known if args.cases is None else tuple(c.strip() for c in args.cases.split(",")
                                                    if c.strip())
-    result = run(args.quick, args.out, cases)
+    result = run(args.quick, args.out, cases, args.before)
     (args.out / "bench.json").write_text(json.dumps(jsonable(result), indent=2) + "\n",
                                          encoding="utf-8")
     text = report.render(result)

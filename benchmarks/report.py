@@ -60,11 +60,11 @@ def _by_case(rows: list[dict]) -> dict[str, dict]:
 
 
 def _speed(speed: dict, lock: dict, sweep: dict, before: dict) -> list[str]:
-    """Compiled beside uncompiled (NUMBA_DISABLE_JIT=1, the same run): `before`."""
+    """Compiled beside the pure-Python code before it (the same run): `before`."""
     old_rows = _by_case(before.get("speed", {}).get("in_process", []))
     old_lock = before.get("lockstep", {})
     lines = ["### 3. Speed (multiple of real time; aims: in-process >= 100x, lockstep >= 10x)",
-             "", "| run | simulated s | wall s | x real time | uncompiled x real time | "
+             "", "| run | simulated s | wall s | x real time | before x real time | "
              "speed-up |", "|---|---|---|---|---|---|"]
     for r in speed["in_process"]:
         old = old_rows.get(r["case"], {}).get("x_realtime")
@@ -89,10 +89,13 @@ def _speed(speed: dict, lock: dict, sweep: dict, before: dict) -> list[str]:
     else:
         lines.append(f"| sweep | skipped: {sweep.get('skipped') or sweep.get('error')} |||||")
     if "error" in before:
-        lines += ["", f"Uncompiled run failed: {before['error']}"]
+        lines += ["", f"The run of the code before failed: {before['error']}"]
+    elif "ref" in before:
+        lines += ["", f"Before: the pure-Python code of git ref `{before['ref']}`, run from "
+                      "its own tree in the same session."]
     old_ecu = _by_case(before.get("speed", {}).get("ecu_step", []))
     lines += ["", "| ECU step (aim: compute p99 < 20 us) | Ecu.step p50 / p99 us | kernel "
-              "alone p50 / p99 us | uncompiled Ecu.step p50 / p99 us | replay identical |",
+              "alone p50 / p99 us | before: Ecu.step p50 / p99 us | replay identical |",
               "|---|---|---|---|---|"]
     for r in speed["ecu_step"]:
         k, o = r.get("kernel", {}), old_ecu.get(r["case"], {})
@@ -171,7 +174,7 @@ def render(result: dict[str, Any]) -> str:
              *_lateness(result["loop_lateness"]),
              *_realtime(result["realtime"], result["bus_load"]),
              *_speed(result["speed"], result["lockstep"], result["sweep"],
-                     result.get("uncompiled", {})),
+                     result.get("before", {})),
              *_startup(result.get("startup", {})),
              *_codec(result["codec"]), *_bus_and_memory(result["bus_load"], result["memory"]),
              *_dashboard(result.get("dashboard", {}))]
