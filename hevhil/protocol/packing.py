@@ -12,6 +12,10 @@ that plan two small Python functions, written out as source and compiled once:
   conversion does), packed with padding bits 0 (cantools' `padding=False`);
 - `unpack_raw(data)`: payload bytes -> the raw counts in DBC signal order, as a tuple.
 
+The plan also carries each signal's DBC range and value table, from which
+`hevhil.protocol.checked` generates the codec's checks around these same lines (`pack_lines`,
+`read_lines`, `field_expr`).
+
 `Packer.unpack` scales the raw counts as cantools does (`raw * scale + offset`, an integer
 scale and offset giving an int). `Packer.source` is the generated text (`python -m
 hevhil.protocol.packing` prints it for every message). Generated source rather than a loop
@@ -54,6 +58,9 @@ class FieldPlan:
     signed: bool
     scale: int | float  # int when cantools keeps whole numbers whole (its integer conversion)
     offset: int | float
+    minimum: float  # the DBC range (the codec's checks: `hevhil.protocol.checked`)
+    maximum: float
+    choices: frozenset[int] | None  # the value table's numbers, if the signal has one
 
     @property
     def mask(self) -> int:
@@ -90,7 +97,8 @@ def field_plan(signal: SignalLayout, payload_bytes: int) -> FieldPlan:
     whole = signal.integer_scaling
     return FieldPlan(signal.name, shift, signal.length, not signal.little_endian, signal.signed,
                      scale=int(signal.scale) if whole else signal.scale,
-                     offset=int(signal.offset) if whole else signal.offset)
+                     offset=int(signal.offset) if whole else signal.offset,
+                     minimum=signal.minimum, maximum=signal.maximum, choices=signal.choices)
 
 
 def packing_plan(layout: MessageLayout) -> PackingPlan:
@@ -126,12 +134,12 @@ def _placed_expr(field: FieldPlan, raw: str) -> str:
     return f"{masked} << {field.shift}" if field.shift else masked
 
 
-def _pack_source(plan: PackingPlan) -> list[str]:
+def pack_lines(plan: PackingPlan, values: Sequence[str]) -> list[str]:
+    """The body of a pack: the expressions `values` (one per field, in DBC order) rounded to
+    raw counts, checked to fit and placed; it returns the payload bytes."""
     fields = plan.fields
-    params = ", ".join(f"v{i}" for i in range(len(fields)))
-    lines = [f"def pack({params}):",
-             f'    """{plan.name}: physical values in DBC order -> {plan.length} payload bytes."""']
-    lines += [f"    r{i} = {_raw_expr(f, f'v{i}')}  # {_describe(f)}" for i, f in enumerate(fields)]
+    lines = [f"    r{i} = {_raw_expr(f, v)}  # {_describe(f)}"
+             for i, (f, v) in enumerate(zip(fields, values, strict=True))]
     overflow = " | ".join(_overflow_expr(f, f"r{i}") for i, f in enumerate(fields))
     raws = ", ".join(f"r{i}" for i in range(len(fields)))
     lines += [f"    if {overflow}:", f"        raise _overflow(({raws},))"]
@@ -148,7 +156,15 @@ def _pack_source(plan: PackingPlan) -> list[str]:
     return lines
 
 
-def _field_expr(field: FieldPlan) -> str:
+def _pack_source(plan: PackingPlan) -> list[str]:
+    values = [f"v{i}" for i in range(len(plan.fields))]
+    return [f"def pack({', '.join(values)}):",
+            f'    """{plan.name}: physical values in DBC order -> {plan.length} payload bytes."""',
+            *pack_lines(plan, values)]
+
+
+def field_expr(field: FieldPlan) -> str:
+    """The field's raw count, from the payload read as `little` and/or `big` (read_lines)."""
     source = "big" if field.big_endian else "little"
     shifted = f"{source} >> {field.shift}" if field.shift else source
     raw = f"{shifted} & {field.mask:#x}"
@@ -158,14 +174,17 @@ def _field_expr(field: FieldPlan) -> str:
     return raw
 
 
+def read_lines(plan: PackingPlan) -> list[str]:
+    """`data` read as the one or two integers the fields are cut from."""
+    return [f'    {order} = _from_bytes(data, "{order}")' for order in ("little", "big")
+            if any(f.big_endian == (order == "big") for f in plan.fields)]
+
+
 def _unpack_source(plan: PackingPlan) -> list[str]:
     lines = ["def unpack_raw(data):",
-             f'    """{plan.name}: {plan.length} payload bytes -> raw counts in DBC order."""']
-    for order in ("little", "big"):
-        if any(f.big_endian == (order == "big") for f in plan.fields):
-            lines.append(f'    {order} = _from_bytes(data, "{order}")')
-    lines.append("    return (")
-    lines += [f"        {_field_expr(f)},  # {f.name}" for f in plan.fields]
+             f'    """{plan.name}: {plan.length} payload bytes -> raw counts in DBC order."""',
+             *read_lines(plan), "    return ("]
+    lines += [f"        {field_expr(f)},  # {f.name}" for f in plan.fields]
     lines.append("    )")
     return lines
 
@@ -177,6 +196,30 @@ def plan_source(plan: PackingPlan) -> str:
 
 # -- the compiled packer -----------------------------------------------------------------------
 
+def overflow_error(plan: PackingPlan, raws: Sequence[int]) -> FieldOverflowError:
+    """The error for the first raw count that does not fit its field."""
+    for field, raw in zip(plan.fields, raws, strict=True):
+        low, high = (-(1 << (field.length - 1)), (1 << (field.length - 1)) - 1) \
+            if field.signed else (0, field.mask)
+        if not low <= raw <= high:
+            return FieldOverflowError(f'message "{plan.name}": signal "{field.name}" '
+                                      f"raw value {raw} does not fit {field.length} bits "
+                                      f"({low}..{high})")
+    return FieldOverflowError(f'message "{plan.name}": a raw value does not fit')
+
+
+def helpers(plan: PackingPlan) -> dict[str, object]:
+    """The names the lines of `pack_lines` and `read_lines` use, for a namespace to run them."""
+    return {"_round": round, "_from_bytes": int.from_bytes,
+            "_overflow": functools.partial(overflow_error, plan)}
+
+
+def generated(source: str, filename: str, namespace: dict[str, object]) -> dict[str, object]:
+    """`namespace` once `source` has run in it (the functions it defines added)."""
+    exec(compile(source, filename, "exec"), namespace)  # noqa: S102
+    return namespace
+
+
 class Packer:
     """One message's generated pack/unpack, compiled once from its plan."""
 
@@ -184,9 +227,7 @@ class Packer:
         self.plan = plan
         self.names = tuple(f.name for f in plan.fields)
         self.source = plan_source(plan)
-        namespace: dict[str, object] = {"_round": round, "_from_bytes": int.from_bytes,
-                                        "_overflow": self._overflow}
-        exec(compile(self.source, f"<packing plan {plan.name}>", "exec"), namespace)  # noqa: S102
+        namespace = generated(self.source, f"<packing plan {plan.name}>", helpers(plan))
         self.pack: Callable[..., bytes] = namespace["pack"]  # type: ignore[assignment]
         self.unpack_raw: Callable[[bytes], tuple[int, ...]] = namespace["unpack_raw"]  # type: ignore[assignment]
         self._scaling = tuple((f.scale, f.offset) for f in plan.fields)
@@ -195,17 +236,6 @@ class Packer:
         """Physical values by signal name, as cantools' decode scales them (no value table)."""
         return {name: raw * scale + offset for name, raw, (scale, offset)
                 in zip(self.names, self.unpack_raw(data), self._scaling, strict=True)}
-
-    def _overflow(self, raws: Sequence[int]) -> FieldOverflowError:
-        """The error for the first raw count that does not fit its field."""
-        for field, raw in zip(self.plan.fields, raws, strict=True):
-            low, high = (-(1 << (field.length - 1)), (1 << (field.length - 1)) - 1) \
-                if field.signed else (0, field.mask)
-            if not low <= raw <= high:
-                return FieldOverflowError(f'message "{self.plan.name}": signal "{field.name}" '
-                                          f"raw value {raw} does not fit {field.length} bits "
-                                          f"({low}..{high})")
-        return FieldOverflowError(f'message "{self.plan.name}": a raw value does not fit')
 
 
 @functools.cache
