@@ -17,9 +17,12 @@ profile; tests/bus/test_fast_codec.py checks it on random payloads for every mes
 every data ID. The bit packing is `hevhil.protocol.packing`: per message a pack and an unpack
 generated from the DBC's layout and compiled once, which give cantools' bytes and raw counts
 bit for bit (tests/protocol/test_packing.py: cantools' `encode(strict=False)`, as this codec
-used before, and `decode`, on random values for every message). strict=False was right
-because `_value` has already enforced presence, finiteness and the DBC range (the only
-things strict checks); the generated pack checks only that each raw count fits its bits.
+used before, and `decode`, on random values for every message). The checks around them are
+generated from the same plan (`hevhil.protocol.checked`), in place of a Python loop over the
+signals every frame: per message one `encode` (presence, finiteness and saturation to the DBC
+range, the only things cantools' strict checks, then the pack, which checks only that each
+raw count fits its bits) and one `check` (value tables, scaling, range), compiled once; the
+messages of `EncodeError` and the saturation counts stay here.
 cantools stays the reference in the tests and for the tools that print decoded logs.
 """
 
@@ -28,14 +31,15 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import cast
 
 import can
-from cantools.database.can import Message, Signal
+from cantools.database.can import Message
 
 from hevhil.errors import HevhilError
-from hevhil.protocol.dbc import COUNTER, PROTOCOL_SIGNALS, STEP, Dbc
-from hevhil.protocol.layout import MessageLayout
+from hevhil.protocol.checked import CheckFunction, check_function, encode_function
+from hevhil.protocol.dbc import Dbc
 from hevhil.protocol.packing import packer
 from hevhil.protocol.receiver import MessageState
 
@@ -74,56 +78,53 @@ class Encoder:
         self.data_id = dbc.data_id[message_name]
         self.counter = 0
         self.saturated: Counter[str] = Counter()
-        self._has_step = dbc.has_step(message_name)
-        self._counter_modulo, self._step_modulo = dbc.counter_modulo, dbc.step_modulo
-        app = dbc.app_signals(message_name)
-        self._app_signals = [s for s in self.message.signals if s.name in app]
-        layout = dbc.layout(message_name)
-        self._range = {s.name: (s.minimum, s.maximum) for s in layout.signals}
-        self._pack = packer(layout).pack
-        # The packer takes every signal in DBC order: where the application's values and the
-        # protocol's (counter, Step; the CRC is 0 until computed over the packed bytes) go.
-        names = [s.name for s in layout.signals]
-        self._app_at = [(names.index(s.name), s) for s in self._app_signals]
-        self._counter_at = names.index(COUNTER)
-        self._step_at = names.index(STEP) if self._has_step else None
-        self._blank_row: list[float] = [0] * len(names)
+        self._counter_modulo = dbc.counter_modulo
+        self._frame_id, self._length = self.message.frame_id, self.message.length
+        self._app_names = dbc.app_signals(message_name)
+        # checks, saturation and packing in one function generated from the packing plan
+        self._values = encode_function(packer(dbc.layout(message_name)).plan, dbc.step_modulo,
+                                       self._saturate, self._missing, self._no_step)
 
     @property
     def signal_names(self) -> list[str]:
         """The application signals `encode` expects (protocol signals are added here)."""
-        return [s.name for s in self._app_signals]
+        return list(self._app_names)
 
     def encode(self, signals: Mapping[str, float], step: int | None = None) -> can.Message:
         """The next frame of this message carrying `signals` (physical values)."""
-        row = self._blank_row.copy()
-        for at, signal in self._app_at:
-            row[at] = self._value(signal, signals)
-        row[self._counter_at] = self.counter
-        if self._step_at is not None:
-            if step is None:
-                raise EncodeError(f'message "{self.message.name}" needs a Step, got None')
-            row[self._step_at] = step % self._step_modulo
-        data = bytearray(self._pack(*row))  # in range: checked in _value
+        data = bytearray(self._values(signals, self.counter, step))
         data[0] = profile2_crc(data, self.data_id)
         self.counter = (self.counter + 1) % self._counter_modulo
-        return can.Message(arbitration_id=self.message.frame_id, data=data,
-                           is_extended_id=False, dlc=self.message.length)
+        return can.Message(arbitration_id=self._frame_id, data=data, is_extended_id=False,
+                           dlc=self._length)
 
-    def _value(self, signal: Signal, signals: Mapping[str, float]) -> float:
-        name = self.message.name
-        if signal.name not in signals:
-            raise EncodeError(f'message "{name}" needs signal "{signal.name}", '
-                              f"got only {sorted(signals)}")
-        value = float(signals[signal.name])
+    def _saturate(self, name: str, value: float, low: float, high: float) -> float:
+        """A value outside the DBC range: refused if not finite, else counted and clamped."""
         if not math.isfinite(value):
-            raise EncodeError(f'Expected signal "{signal.name}" in message "{name}" to be '
-                              f"finite, but got {value}.")
-        low, high = self._range[signal.name]
-        if not low <= value <= high:
-            self.saturated[signal.name] += 1
-            value = min(max(value, low), high)
-        return value
+            raise EncodeError(f'Expected signal "{name}" in message "{self.message.name}" to '
+                              f"be finite, but got {value}.")
+        self.saturated[name] += 1
+        return min(max(value, low), high)
+
+    def _missing(self, signals: Mapping[str, float]) -> EncodeError:
+        """The error for the first application signal (DBC order) that `signals` lacks."""
+        name = next(name for name in self._app_names if name not in signals)
+        return EncodeError(f'message "{self.message.name}" needs signal "{name}", '
+                           f"got only {sorted(signals)}")
+
+    def _no_step(self) -> EncodeError:
+        return EncodeError(f'message "{self.message.name}" needs a Step, got None')
+
+
+@dataclass(frozen=True, slots=True)
+class _Received:
+    """What `decode` needs of one received message, found by frame ID once per frame."""
+
+    name: str
+    length: int
+    data_id: int
+    state: MessageState
+    check: CheckFunction  # generated: unpack, value tables, scaling, ranges
 
 
 class Decoder:
@@ -138,44 +139,39 @@ class Decoder:
         self.ignored: Counter[str] = Counter()
         received = dbc.db.messages if node is None else dbc.received_by(node)
         self._own = set() if node is None else {m.frame_id for m in dbc.sent_by(node)}
-        self._messages = {m.frame_id: m for m in received}
-        self._data_id = {m.frame_id: dbc.data_id[m.name] for m in self._messages.values()}
         self.states = {m.name: MessageState(m.name, dbc.cycle_ns(m.name), dbc.counter_modulo,
                                             start_ns)
-                       for m in self._messages.values()}
+                       for m in received}
         self.last: dict[str, dict[str, float]] = {}
-        # Per-message signal facts hoisted out of the per-frame checks (same arithmetic).
-        self._checks = {m.name: _signal_checks(m, dbc.layout(m.name))
-                        for m in self._messages.values()}
-        self._unpack_raw = {m.frame_id: packer(dbc.layout(m.name)).unpack_raw
-                            for m in self._messages.values()}
-        self._counter_at = {m.name: [s.name for s in m.signals].index(COUNTER)
-                            for m in self._messages.values()}
+        self._received = {m.frame_id: _Received(m.name, m.length, dbc.data_id[m.name],
+                                                self.states[m.name],
+                                                check_function(packer(dbc.layout(m.name)).plan))
+                          for m in received}
 
     @property
     def receive_ids(self) -> list[int]:
         """Frame IDs this node listens to (for the bus filters)."""
-        return sorted(self._messages)
+        return sorted(self._received)
 
     def decode(self, msg: can.Message, now_ns: int) -> dict[str, float] | None:
         """Physical values of a frame that passes every check, else None (counted)."""
         message = self._message_for(msg)
         if message is None:
             return None
-        state = self.states[message.name]
+        state = message.state
         data = bytes(msg.data)
         if len(data) != message.length or msg.dlc != message.length:
             state.on_reject("dlc", now_ns)
             return None
-        if len(data) < 2 or data[0] != profile2_crc(data, self._data_id[msg.arbitration_id]):
+        if len(data) < 2 or data[0] != profile2_crc(data, message.data_id):
             state.on_reject("crc", now_ns)
             return None
-        raw = self._unpack_raw[msg.arbitration_id](data)
-        values, problem = _checked_physical(self._checks[message.name], raw)
-        if problem is not None:
-            state.on_reject(problem, now_ns)
+        checked = message.check(data)
+        if isinstance(checked, str):  # the first value-table or range problem
+            state.on_reject(checked, now_ns)
             return None
-        if not state.on_frame(raw[self._counter_at[message.name]], now_ns).used:
+        values, counter = checked
+        if not state.on_frame(counter, now_ns).used:
             return None
         self.last[message.name] = values
         return values
@@ -188,7 +184,7 @@ class Decoder:
         return {"ignored": dict(sorted(self.ignored.items())),
                 "messages": {name: s.summary(now_ns) for name, s in self.states.items()}}
 
-    def _message_for(self, msg: can.Message) -> Message | None:
+    def _message_for(self, msg: can.Message) -> _Received | None:
         """The DBC message this frame is, or None with the reason counted."""
         if msg.is_error_frame:
             kind = "error_frame"
@@ -198,15 +194,12 @@ class Decoder:
             kind = "extended_id"  # even with a known number: the DBC's frames are 11-bit
         elif msg.arbitration_id in self._own:
             kind = "own_frame"
-        elif msg.arbitration_id not in self._messages:
+        elif msg.arbitration_id not in self._received:
             kind = "unknown_id"
         else:
-            return self._messages[msg.arbitration_id]
+            return self._received[msg.arbitration_id]
         self.ignored[kind] += 1
         return None
-
-
-_Check = tuple[str, frozenset[int] | None, float, float, float, float]
 
 
 def signal_values(message: Message, data: bytes, scaling: bool = True) -> dict[str, float]:
@@ -215,36 +208,6 @@ def signal_values(message: Message, data: bytes, scaling: bool = True) -> dict[s
     decoded = message.decode(data, decode_choices=False, scaling=scaling)
     # numbers, with decode_choices off, for a message without multiplexing (none in the DBC)
     return cast(dict[str, float], decoded)
-
-
-def _signal_checks(message: Message, layout: MessageLayout) -> list[_Check]:
-    """(name, value table or None, scale, offset, low, high) per signal: a range end plus half
-    a raw step still rounds to the end, so it is in range. Scale and offset are cantools'
-    own (an integer scale keeps integer values integers)."""
-    checks: list[_Check] = []
-    for signal, laid in zip(message.signals, layout.signals, strict=True):
-        table = laid.choices if signal.name not in PROTOCOL_SIGNALS else None
-        half_step = abs(laid.scale) / 2
-        checks.append((signal.name, table, signal.scale, signal.offset,
-                       laid.minimum - half_step, laid.maximum + half_step))
-    return checks
-
-
-def _checked_physical(checks: list[_Check], raw: tuple[int, ...]
-                      ) -> tuple[dict[str, float], str | None]:
-    """Physical values, or the first problem ('value_table', 'range'), in one pass (raw: the
-    packer's counts in DBC order, as cantools' decode with scaling=False gives them). An
-    integer scale keeps an int."""
-    values: dict[str, float] = {}
-    for (name, table, scale, offset, low, high), value in zip(checks, raw, strict=True):
-        if table is not None and value not in table:
-            return values, "value_table"
-        physical = value * scale + offset
-        physical = int(physical) if isinstance(physical, int) else float(physical)
-        if not low <= physical <= high:
-            return values, "range"
-        values[name] = physical
-    return values, None
 
 
 def roundtrip(encoder: Encoder, decoder: Decoder, signals: Mapping[str, float],
