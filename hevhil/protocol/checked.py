@@ -1,8 +1,9 @@
 """The codec's per-message checks, generated from the same `PackingPlan` as the bit packing.
 
 `Encoder.encode` and `Decoder.decode` used to loop in Python over each frame's signals, asking
-per signal what the plan already knows (its range, its value table, its scaling): a third of
-an in-process run went there. The plan never changes while a node runs, so, as
+per signal what the plan already knows (its range, its value table, its scaling): in a
+profile of case III in process the codec was a third of the run and those loops more than a
+quarter of the codec. The plan never changes while a node runs, so, as
 `hevhil.protocol.packing` does for the bits, each message gets two functions written out as
 source and compiled once:
 
