@@ -1,11 +1,16 @@
-"""The compiled kernels' cache is keyed on every source their machine code depends on."""
+"""The compiled kernels' cache: keyed on every source their machine code depends on, and filled
+ahead of the nodes, saying so when that compiles."""
 
 from __future__ import annotations
 
 import ast
+import threading
 from pathlib import Path
 
+import pytest
+
 from hevhil.compiled import KERNEL_SOURCES, sources_stamp, stamped_sources
+from hevhil.harness import warm
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,3 +34,28 @@ def test_every_module_with_kernels_is_in_the_cache_stamp() -> None:
     assert "hevhil/protocol/tables.py" in stamped and "ecu_node/params.py" in stamped
     assert all((ROOT / name).exists() for name in KERNEL_SOURCES)
     assert len(sources_stamp()) == 64  # a SHA-256, by content
+
+
+def test_a_warm_up_that_compiles_says_so_while_it_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    said: list[str] = []
+    told = threading.Event()
+
+    def say(line: str) -> None:
+        said.append(line)
+        told.set()
+
+    def compiling() -> float:
+        assert told.wait(10), "the notice never came"
+        return 12.0  # seconds it "took"
+
+    monkeypatch.setattr(warm, "warm_up", compiling)
+    assert warm.warm_up_saying(say, after_s=0.01) == 12.0
+    assert said[0].startswith("compiling the hot path's kernels")
+    assert said[1:] == ["kernels compiled in 12 s"]
+
+
+def test_a_warm_up_from_the_cache_says_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
+    said: list[str] = []
+    monkeypatch.setattr(warm, "warm_up", lambda: 0.2)
+    warm.warm_up_saying(said.append, after_s=60.0)
+    assert said == []
