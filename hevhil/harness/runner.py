@@ -112,9 +112,9 @@ def run(args: argparse.Namespace, tokens: Sequence[str], duration_s: float | Non
     status as the module docstring says."""
     port = private_port(args)
     node_argv = forwarded(tokens, port)
+    warm_up_saying(log.info)  # before the nodes, whose peer time-outs a compile would outlast
     log.info("%s", run_bus_line(args, port))
     log.info("%s", watch_line(args, port))
-    warm_up_saying(log.info)  # before the nodes, whose peer time-outs a compile would outlast
     group = Group()
     with stop.taken() as request, tempfile.TemporaryDirectory(prefix="hevhil-run-") as folder, \
             live_runs.announced(args, port):
