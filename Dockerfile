@@ -37,7 +37,9 @@ ENV PATH=/opt/venv/bin:$PATH \
 # The compiled kernels' cache, warmed here at build: a container starts its nodes on loaded
 # machine code instead of compiling for tens of seconds. numba uses a cache directory only
 # if it can write to it, and compose may run the nodes as the owner of ./runs: hence a+rwX.
-ENV NUMBA_CACHE_DIR=/opt/hevhil/numba-cache
+# numba keys its cache on the CPU it compiled for: for a generic x86-64, the image's cache
+# fits whichever machine runs it (the build machine's CPU would make every other one compile).
+ENV NUMBA_CACHE_DIR=/opt/hevhil/numba-cache NUMBA_CPU_NAME=generic
 RUN /opt/venv/bin/python -m hevhil.harness.warm && chmod -R a+rwX /opt/hevhil/numba-cache
 # /runs is where compose mounts ./runs for summaries and frame logs.
 RUN useradd --uid 10001 --user-group --create-home --shell /usr/sbin/nologin hevhil \

@@ -20,7 +20,6 @@ from ecu_node.fuzzy_pi import FuzzyPiParams
 from ecu_node.gp_smc import GpSmcParams
 from ecu_node.mode_manager import ModeParams
 from ecu_node.params import Nominal
-from ecu_node.pi import PI
 from ecu_node.smc import SmcParams, SurfaceParams
 from hevhil.config.controllers import AntiJerk, ControllersConfig, Idle
 from hevhil.config.scenario import ScenarioConfig
@@ -98,9 +97,3 @@ def _fuzzy(n: Nominal, c: ControllersConfig) -> FuzzyPiParams:
                          de_full=fz.de_full_scale_rad_s2, de_filter=fz.de_filter_s,
                          u_min=-n.engine_fric_c0, u_max=n.engine_t_max,
                          integral_limit=fz.integral_limit_rad)
-
-
-def idle_governor(cal: Calibration) -> PI:
-    """The engine idle-speed PI (net torque; the friction feedforward is added outside)."""
-    i = cal.idle
-    return PI(i.kp, i.ki, -i.torque_max_nm, i.torque_max_nm, i.integral_limit_rad)

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from hevhil.compiled import RecordView, jit, params_record, record
+from hevhil.compiled import jit, params_record, record
 from hevhil.protocol.tables import ClutchState
 
 SLIPPING, LOCKED = int(ClutchState.SLIPPING), int(ClutchState.LOCKED)
@@ -102,9 +102,6 @@ class ClutchTorqueEstimate:
     @force.setter
     def force(self, value: float) -> None:
         self.st[0]["force"] = value
-
-    def view(self) -> RecordView:
-        return RecordView(self.st[0])
 
     def advance(self, force_cmd: float, dt: float) -> None:
         _advance(self.st, self._model, float(force_cmd), float(dt))

@@ -5,8 +5,8 @@ says what each case does) as one kernel on two records: the state STATE (each la
 record nested in it, as the laws' classes hold theirs) and the parameters (`params_record`,
 the calibration's dataclasses nested the same way). `meas` is (present, EngineSpeed,
 MotorSpeed, VehicleSpeed, ClutchState, ClutchTorque) in DBC units; the answer the
-ECU_Command signals in COMMAND's order, clamped to their DBC ranges. The node calls it per
-frame through `Ecu.step`; the in-process loop (hevhil.harness) calls it directly.
+ECU_Command signals in COMMAND's order, clamped to their DBC ranges. The node and the
+in-process loop (hevhil.harness) both call it through `Ecu.step`.
 """
 
 from __future__ import annotations
@@ -30,9 +30,10 @@ COMMAND = ("EngineTorqueReq", "MotorTorqueReq", "ClutchForceReq", "StarterReq",
 MOTOR_LAWS = ("ems", "smc", "gp_smc")
 ENGINE_LAWS = ("ems", "fuzzy_pi")
 SOURCES = ("estimate", "measured")
-EMS_LAW, SMC_LAW, GP_LAW = range(3)
-FUZZY_LAW = 1
-MEASURED = 1.0
+# the laws and sources as the parameter record numbers them (their index in the tuples above)
+EMS_LAW, GP_LAW = MOTOR_LAWS.index("ems"), MOTOR_LAWS.index("gp_smc")
+FUZZY_LAW = ENGINE_LAWS.index("fuzzy_pi")
+MEASURED_SOURCE = float(SOURCES.index("measured"))
 LOCKED = int(ClutchState.LOCKED)
 
 STATE = np.dtype([
@@ -63,6 +64,7 @@ def fresh_state() -> np.ndarray:
         s[law]["flight"]["t_c_prev"] = math.nan
     s["gp_smc"]["twist_rate_prev"] = math.nan
     s["fuzzy"]["e_prev"] = math.nan
+    s["valid"] = 1.0  # no plant data judged invalid yet (ECU_Status before the first step)
     return st
 
 
@@ -242,7 +244,7 @@ def step(s: Any, p: Any, table: np.ndarray, meas: tuple[float, float, float, flo
     # torque as the ECU models it, whichever the source (a measured clutch torque would then
     # move with the motor torque at once, closing a fast loop through the clutch); slipping,
     # Eq. 3 on the ECU's own clamp-force command, or the bus's ClutchTorque (measured).
-    if p.source == MEASURED and not locked:
+    if p.source == MEASURED_SOURCE and not locked:
         s.t_c = t_c
     else:
         s.t_c = clutch_torque.torque(s.clutch, p.clutch_model, clutch, w_e, w_m,

@@ -33,6 +33,7 @@ converts the node's dicts at the boundary, and gives the laws' state by name (``
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
@@ -98,6 +99,15 @@ class Ecu:
         self.cycle = DriveCycle(scenario.drive_cycle)
         self.st = kernel.fresh_state()
         self._bind(cal)
+
+    def __deepcopy__(self, memo: dict[int, object]) -> Ecu:
+        """A copy on a copy of the state record, its laws' views bound to that copy (a deep
+        copy of a view would be an array of its own, cut off from the state)."""
+        twin = copy.copy(self)
+        memo[id(self)] = twin
+        twin.st = self.st.copy()
+        twin._bind(self.cal)  # noqa: SLF001 - its own class
+        return twin
 
     def _bind(self, cal: Calibration) -> None:
         """The parameter record of `cal`, and the laws' views on the state record."""

@@ -1,9 +1,10 @@
 """How the hot path is compiled: one decorator, and state and parameters as numpy records.
 
-Every kernel of the plant, the ECU, the codec and the in-process loop is a plain function under
-`jit` (numba's ``njit``, cached): compiled on its first call, the machine code kept on disk
-beside the source (``__pycache__``, or ``NUMBA_CACHE_DIR``), so the next process loads it instead
-of compiling; a change to any file of KERNEL_SOURCES compiles everything again.
+Every kernel of the plant's step and the ECU's control step (and the drive-cycle look-ups they
+share) is a plain function under `jit` (numba's ``njit``, cached): compiled on its first call,
+the machine code kept on disk beside the source (``__pycache__``, or ``NUMBA_CACHE_DIR``), so
+the next process loads it instead of compiling; a change to any file of KERNEL_SOURCES compiles
+everything again.
 ``NUMBA_DISABLE_JIT=1`` runs the very same functions as Python, for debugging (about ten times
 slower than the plain Python before the records: not a way to run).
 

@@ -5,8 +5,8 @@
     plant.measurements()                  # keyed by PLANT signal names, DBC units
 
 A thin class over the compiled step (plant_node.stepper, where the clutch's hybrid logic is
-described) and its state record: the node, the tests and the tools keep this API; the
-in-process loop (hevhil.harness) steps the same record with the same kernel.
+described) and its state record: the node, the in-process loop (hevhil.harness), the tests
+and the tools all step the plant through this API.
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ from hevhil.config.paths import default_config_dir
 from hevhil.harness.simulate import simulate
 from hevhil.protocol.dbc import load_dbc
 
-SHORT_S = 0.1  # long enough for every mode's branch to be typed: all are, by the first call
+SHORT_S = 0.1  # numba compiles a whole kernel at its first call: a few steps of each case do
 
 
 def warm_up(config: Config | None = None) -> float:
@@ -33,7 +33,7 @@ def warm_up(config: Config | None = None) -> float:
     return time.perf_counter() - started
 
 
-def warm_up_saying(say: Callable[[str], None], after_s: float = 1.5) -> float:
+def warm_up_saying(say: Callable[[str], None], after_s: float = 3.0) -> float:
     """`warm_up`, saying so when it compiles (takes over `after_s`): the first run after an
     install or an edit to a kernel source would otherwise sit silent for tens of seconds."""
     notice = threading.Timer(after_s, say, ["compiling the hot path's kernels (once: the next "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, replace
 
@@ -266,3 +267,19 @@ def test_the_active_damper_is_off_by_default() -> None:
         damped_out = damped.step(SLIPPING, 13.0 + DT * k)
     assert damped_out["MotorTorqueReq"] == pytest.approx(out["MotorTorqueReq"]
                                                          + damped.damper.correction)
+
+
+def test_a_deep_copy_runs_on_its_own_state_bound_to_its_own_laws() -> None:
+    """The warm-up steps a deep copy: the copy answers as the original, and what it does
+    (a resync, steps) lands in its own state and its laws' views of it, not the original's."""
+    ecu = Ecu(load_config(), EcuProtocol.from_dbc(load_dbc()), "III")
+    seen = {"EngineSpeed": 0.0, "MotorSpeed": 900.0, "VehicleSpeed": 20.0, "ClutchState": 0,
+            "ClutchTorque": 0.0}
+    for k in range(5):
+        ecu.step(seen, 0.002 * k)
+    twin = copy.deepcopy(ecu)
+    assert twin.step(seen, 0.01) == ecu.step(seen, 0.01)
+    twin.resync(Mode.HYBRID, 0.012)
+    assert twin.modes.mode == twin.mode == Mode.HYBRID and twin.modes.entered == 0.012
+    assert ecu.mode == ecu.modes.mode != Mode.HYBRID
+    assert np.shares_memory(twin.modes.st, twin.st) and not np.shares_memory(twin.st, ecu.st)

@@ -69,7 +69,9 @@ def test_the_reader_drops_our_copies_and_returns_the_rest() -> None:
 def test_a_second_run_on_the_same_port_stops_with_one_line_and_status_2_and_the_first_goes_on(
         ) -> None:
     port = free_udp_port()
-    first = child("hevhil.cli", "run", "--clock", "lockstep", "--duration", "600",
+    # an hour of lockstep (about 7 minutes of wall time compiled): the first run must outlast
+    # the second's start and refusal on a loaded host (600 s ran out under CI's load)
+    first = child("hevhil.cli", "run", "--clock", "lockstep", "--duration", "3600",
                   *bus_flags(port), name="first run")
     second = None
     try:
