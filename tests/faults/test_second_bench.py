@@ -87,10 +87,10 @@ def test_a_second_run_on_the_same_port_stops_with_one_line_and_status_2_and_the_
                          WAIT_S, "no progress line after the second run ended")
         assert first.poll() is None, first.tail()
         assert not [line for line in first.lines if "another bench" in line], first.tail()
-    finally:
-        first.kill()
+    finally:  # SIGTERM: a run stops its nodes (a SIGKILLed one would leave them running)
+        first.stop()
         if second is not None:
-            second.kill()
+            second.stop()
 
 
 @pytest.fixture
