@@ -53,7 +53,8 @@ class Trace:
     def arrays(self) -> dict[str, np.ndarray]:
         table = np.array(self._rows, dtype=float).reshape(len(self._rows), len(self.names))
         columns = {name: table[:, i].copy() for i, name in enumerate(self.names)}
-        for name, factor in zip(self.names[1:], self._factors, strict=False):
+        converted = self.names[1:1 + len(self._factors)]  # v_target and the COLUMNS
+        for name, factor in zip(converted, self._factors, strict=True):
             if factor != 1.0:
                 columns[name] *= factor
         return columns
